@@ -1,0 +1,505 @@
+"""Mission description: frozen, validated specs and TOML loading.
+
+All input validation of a mission lives here. A :class:`Mission` holds
+
+* :class:`OrbitSpec` -- circular orbit and tilted-dipole field parameters,
+* :class:`SpacecraftSpec` -- nominal inertia, inertia uncertainty box, residual dipole, drag data,
+* :class:`MagnetorquerSpec` -- dipole limit per axis,
+* :class:`ControllerSpec` -- sample time and the default design parameters (weights q, LQR W, R),
+* the initial state ``x0`` (roll, pitch, yaw [rad], their rates [rad/s]).
+
+Every bad value raises :class:`robustmag.errors.MissionError` (a ``ValueError``) whose ``field``
+attribute names the offending field, e.g. ``"spacecraft.inertia_kgm2"``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import itertools
+import json
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import MissionError
+
+MISSIONS_DIR = Path(__file__).parent / "missions"
+
+_SATURATION_MODES = ("per_axis", "norm")
+
+
+# --------------------------------------------------------------------------- helpers
+
+def _finite_array(value: Any, shape: tuple[int, ...], name: str) -> np.ndarray:
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise MissionError(f"{name}: expected numbers of shape {shape}, got {value!r}", name) from None
+    if arr.shape != shape:
+        raise MissionError(f"{name}: expected shape {shape}, got shape {arr.shape}", name)
+    if not np.all(np.isfinite(arr)):
+        raise MissionError(f"{name}: expected finite numbers, got {arr.tolist()} (NaN or inf)", name)
+    arr.setflags(write=False)
+    return arr
+
+
+def _finite_float(value: Any, name: str, *, positive: bool = False, nonnegative: bool = False,
+                  lo: float | None = None, hi: float | None = None) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+        raise MissionError(f"{name}: expected a number, got {value!r}", name)
+    v = float(value)
+    if not math.isfinite(v):
+        raise MissionError(f"{name}: expected a finite number, got {v}", name)
+    if positive and v <= 0:
+        raise MissionError(f"{name}: expected a positive number, got {v}", name)
+    if nonnegative and v < 0:
+        raise MissionError(f"{name}: expected a non-negative number, got {v}", name)
+    if lo is not None and v < lo or hi is not None and v > hi:
+        raise MissionError(f"{name}: expected a value in [{lo}, {hi}], got {v}", name)
+    return v
+
+
+def check_inertia(J: Any, name: str = "inertia_kgm2") -> np.ndarray:
+    """Validate an inertia matrix: finite, (3, 3), symmetric, positive definite, triangle inequality.
+
+    Parameters
+    ----------
+    J : array_like, shape (3, 3)
+        Inertia about the centre of mass, body axes [kg m^2].
+    name : str
+        Field name used in error messages.
+
+    Returns
+    -------
+    ndarray, shape (3, 3)
+        A read-only float copy.
+    """
+    arr = _finite_array(J, (3, 3), name)
+    if not np.allclose(arr, arr.T, rtol=1e-12, atol=1e-12 * max(1.0, np.abs(arr).max())):
+        raise MissionError(
+            f"{name}: expected a symmetric inertia matrix, got J - J^T with largest entry "
+            f"{np.abs(arr - arr.T).max():.3g}; give the products of inertia once per pair (J12 = J21 ...)",
+            name)
+    eig = np.linalg.eigvalsh(arr)
+    if eig.min() <= 0:
+        raise MissionError(
+            f"{name}: expected a symmetric positive definite inertia, got eigenvalues "
+            f"{np.round(eig, 6).tolist()}; check the diagonal entries and products of inertia", name)
+    s = eig.sum()
+    if np.any(2 * eig > s * (1 + 1e-12)):
+        raise MissionError(
+            f"{name}: principal moments {np.round(eig, 6).tolist()} violate the triangle inequality "
+            "(each must not exceed the sum of the other two); not a rigid body", name)
+    return arr
+
+
+# --------------------------------------------------------------------------- specs
+
+@dataclass(frozen=True)
+class OrbitSpec:
+    """Circular orbit and tilted-dipole field model (seed eq. 2.14).
+
+    Parameters
+    ----------
+    altitude_km : float
+        Altitude above the reference Earth radius [km].
+    inclination_deg : float
+        Orbit inclination to the geographic equator [deg].
+    earth_radius_km : float
+        Reference Earth radius [km] (the seed uses 6378 km).
+    mu_earth_m3s2 : float
+        Earth's gravitational parameter [m^3/s^2].
+    field_dipole_Wbm : float
+        Strength mu_m of the Earth's magnetic dipole [Wb m].
+    xi_deg : float or None
+        Inclination of the orbit to the geomagnetic equator [deg]; defaults to the inclination.
+    eta_deg : float
+        Angle from the ascending node on the geographic equator to that on the geomagnetic
+        equator [deg]; the simplified model (2.15) takes 0.
+    """
+
+    altitude_km: float
+    inclination_deg: float
+    earth_radius_km: float = 6378.0
+    mu_earth_m3s2: float = 3.986e14
+    field_dipole_Wbm: float = 7.943e15
+    xi_deg: float | None = None
+    eta_deg: float = 0.0
+
+    def __post_init__(self):
+        set_ = object.__setattr__
+        set_(self, "altitude_km", _finite_float(self.altitude_km, "orbit.altitude_km", positive=True))
+        set_(self, "earth_radius_km", _finite_float(self.earth_radius_km, "orbit.earth_radius_km",
+                                                    positive=True))
+        set_(self, "inclination_deg", _finite_float(self.inclination_deg, "orbit.inclination_deg",
+                                                    lo=0.0, hi=180.0))
+        set_(self, "mu_earth_m3s2", _finite_float(self.mu_earth_m3s2, "orbit.mu_earth_m3s2",
+                                                  positive=True))
+        set_(self, "field_dipole_Wbm", _finite_float(self.field_dipole_Wbm, "orbit.field_dipole_Wbm",
+                                                     positive=True))
+        xi = self.inclination_deg if self.xi_deg is None else self.xi_deg
+        set_(self, "xi_deg", _finite_float(xi, "orbit.xi_deg", lo=0.0, hi=180.0))
+        set_(self, "eta_deg", _finite_float(self.eta_deg, "orbit.eta_deg"))
+
+    @property
+    def radius_m(self) -> float:
+        """Orbit radius a0 [m]."""
+        return (self.earth_radius_km + self.altitude_km) * 1e3
+
+    @property
+    def rate_rad_s(self) -> float:
+        """Orbit rate omega0 = sqrt(mu / a0^3) [rad/s]."""
+        return math.sqrt(self.mu_earth_m3s2 / self.radius_m ** 3)
+
+    @property
+    def period_s(self) -> float:
+        """Orbit period T = 2 pi a0^(3/2) / sqrt(mu) [s] (SPEC section 8)."""
+        return 2 * math.pi / self.rate_rad_s
+
+    @property
+    def velocity_m_s(self) -> float:
+        """Circular orbit velocity sqrt(mu / a0) [m/s]."""
+        return math.sqrt(self.mu_earth_m3s2 / self.radius_m)
+
+    @property
+    def field_strength_T(self) -> float:
+        """Field scale mu_m / a0^3 [T]."""
+        return self.field_dipole_Wbm / self.radius_m ** 3
+
+
+@dataclass(frozen=True)
+class InertiaBox:
+    """Interval box of inertia matrices: ``center +- halfwidth`` entry by entry (symmetric).
+
+    The free parameters are the upper-triangle entries with a positive half-width (p of them);
+    the box has 2^p vertices. Every matrix of the box must be positive definite (checked at the
+    vertices, which suffices since the smallest eigenvalue is concave in J).
+    """
+
+    center_kgm2: np.ndarray
+    halfwidth_kgm2: np.ndarray
+
+    def __post_init__(self):
+        c = check_inertia(self.center_kgm2, "spacecraft.inertia_center_kgm2")
+        h = _finite_array(self.halfwidth_kgm2, (3, 3), "spacecraft.inertia_halfwidth_kgm2")
+        if np.any(h < 0):
+            raise MissionError("spacecraft.inertia_halfwidth_kgm2: expected non-negative half-widths, "
+                               f"got {h.tolist()}", "spacecraft.inertia_halfwidth_kgm2")
+        if not np.array_equal(h, h.T):
+            raise MissionError("spacecraft.inertia_halfwidth_kgm2: expected a symmetric matrix of "
+                               f"half-widths, got {h.tolist()}", "spacecraft.inertia_halfwidth_kgm2")
+        object.__setattr__(self, "center_kgm2", c)
+        object.__setattr__(self, "halfwidth_kgm2", h)
+        for k, v in enumerate(self.vertices()):
+            try:
+                check_inertia(v, "spacecraft.inertia_halfwidth_kgm2")
+            except MissionError as exc:
+                raise MissionError(f"spacecraft.inertia_halfwidth_kgm2: vertex {k} of the inertia box "
+                                   f"is not a valid inertia ({exc}); shrink the half-widths",
+                                   "spacecraft.inertia_halfwidth_kgm2") from None
+
+    @property
+    def free_entries(self) -> list[tuple[int, int]]:
+        """Upper-triangle index pairs (i, j) with a positive half-width."""
+        return [(i, j) for i in range(3) for j in range(i, 3) if self.halfwidth_kgm2[i, j] > 0]
+
+    @property
+    def n_params(self) -> int:
+        """Number p of uncertain entries."""
+        return len(self.free_entries)
+
+    def from_unit(self, u: np.ndarray) -> np.ndarray:
+        """Map coordinates u in [-1, 1]^p (shape (..., p)) to inertia matrices (..., 3, 3)."""
+        u = np.asarray(u, dtype=float)
+        if u.shape[-1] != self.n_params:
+            raise MissionError(f"expected box coordinates with last dimension {self.n_params}, "
+                               f"got shape {u.shape}", "u")
+        J = np.broadcast_to(self.center_kgm2, u.shape[:-1] + (3, 3)).copy()
+        for k, (i, j) in enumerate(self.free_entries):
+            d = u[..., k] * self.halfwidth_kgm2[i, j]
+            J[..., i, j] += d
+            if i != j:
+                J[..., j, i] += d
+        return J
+
+    def vertex_coordinates(self) -> np.ndarray:
+        """All 2^p vertices in unit coordinates, shape (2^p, p)."""
+        return np.array(list(itertools.product((-1.0, 1.0), repeat=self.n_params)))
+
+    def vertices(self) -> np.ndarray:
+        """All 2^p vertex inertias, shape (2^p, 3, 3)."""
+        return self.from_unit(self.vertex_coordinates())
+
+    def sample(self, n: int, seed: int | np.random.Generator = 0) -> np.ndarray:
+        """``n`` inertias drawn uniformly in the box, shape (n, 3, 3), reproducible from ``seed``."""
+        rng = np.random.default_rng(seed)
+        return self.from_unit(rng.uniform(-1.0, 1.0, size=(int(n), self.n_params)))
+
+    def contains(self, J: np.ndarray, tol: float = 1e-9) -> bool:
+        """Whether the (3, 3) matrix J lies in the box."""
+        J = np.asarray(J, dtype=float)
+        return bool(np.all(np.abs(J - self.center_kgm2) <= self.halfwidth_kgm2 + tol))
+
+
+@dataclass(frozen=True)
+class SpacecraftSpec:
+    """Rigid spacecraft: nominal (design) inertia, uncertainty box, disturbances.
+
+    Parameters
+    ----------
+    inertia_kgm2 : array_like (3, 3)
+        Nominal inertia used for design [kg m^2], body axes.
+    inertia_box : InertiaBox
+        Uncertainty box of the inertia.
+    residual_dipole_Am2 : array_like (3,)
+        Residual magnetic dipole [A m^2], body axes.
+    cp_offset_m : array_like (3,)
+        Centre of pressure minus centre of mass [m], body axes (aerodynamic torque).
+    drag_area_m2, drag_coefficient, air_density_kgm3 : float
+        Aerodynamic drag data (seed 2.4.2); density 0 switches the aerodynamic torque off.
+    """
+
+    inertia_kgm2: np.ndarray
+    inertia_box: InertiaBox
+    residual_dipole_Am2: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    cp_offset_m: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    drag_area_m2: float = 1.0
+    drag_coefficient: float = 2.2
+    air_density_kgm3: float = 0.0
+
+    def __post_init__(self):
+        set_ = object.__setattr__
+        set_(self, "inertia_kgm2", check_inertia(self.inertia_kgm2, "spacecraft.inertia_kgm2"))
+        if not isinstance(self.inertia_box, InertiaBox):
+            raise MissionError("spacecraft.inertia_box: expected an InertiaBox", "spacecraft.inertia_box")
+        set_(self, "residual_dipole_Am2", _finite_array(self.residual_dipole_Am2, (3,),
+                                                        "spacecraft.residual_dipole_Am2"))
+        set_(self, "cp_offset_m", _finite_array(self.cp_offset_m, (3,), "spacecraft.cp_offset_m"))
+        set_(self, "drag_area_m2", _finite_float(self.drag_area_m2, "spacecraft.drag_area_m2",
+                                                 nonnegative=True))
+        set_(self, "drag_coefficient", _finite_float(self.drag_coefficient,
+                                                     "spacecraft.drag_coefficient", nonnegative=True))
+        set_(self, "air_density_kgm3", _finite_float(self.air_density_kgm3,
+                                                     "spacecraft.air_density_kgm3", nonnegative=True))
+
+    @property
+    def nominal_in_box(self) -> bool:
+        """Whether the nominal design inertia lies inside the uncertainty box."""
+        return self.inertia_box.contains(self.inertia_kgm2)
+
+
+@dataclass(frozen=True)
+class MagnetorquerSpec:
+    """Three orthogonal magnetorquers along the body axes.
+
+    Parameters
+    ----------
+    m_max_Am2 : array_like (3,)
+        Dipole limit per axis [A m^2].
+    saturation : {"per_axis", "norm"}
+        How a command beyond the limit is saturated: clip each axis, or scale the whole vector
+        (keeping its direction) so that every axis is within its limit.
+    """
+
+    m_max_Am2: np.ndarray
+    saturation: str = "per_axis"
+
+    def __post_init__(self):
+        m = _finite_array(self.m_max_Am2, (3,), "magnetorquers.m_max_Am2")
+        if np.any(m <= 0):
+            raise MissionError(f"magnetorquers.m_max_Am2: expected positive limits, got {m.tolist()}",
+                               "magnetorquers.m_max_Am2")
+        object.__setattr__(self, "m_max_Am2", m)
+        if self.saturation not in _SATURATION_MODES:
+            raise MissionError(f"magnetorquers.saturation: expected one of {_SATURATION_MODES}, "
+                               f"got {self.saturation!r}", "magnetorquers.saturation")
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    """Controller data and default design parameters.
+
+    Parameters
+    ----------
+    sample_time_s : float
+        Controller sample time Ts [s] (zero-order hold).
+    q : array_like (3,)
+        Default weights of the weighted projection (only ratios matter), all > 0.
+    lqr_W : array_like (6,)
+        Diagonal of the LQR state weight W (>= 0).
+    lqr_R : array_like (3,)
+        Diagonal of the LQR input weight R (> 0).
+    lmi : dict
+        Parameters recorded for the default LMI design (see ``robustmag.design_lmi``).
+    """
+
+    sample_time_s: float = 1.0
+    q: np.ndarray = field(default_factory=lambda: np.ones(3))
+    lqr_W: np.ndarray = field(default_factory=lambda: np.ones(6))
+    lqr_R: np.ndarray = field(default_factory=lambda: np.ones(3))
+    lmi: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        set_ = object.__setattr__
+        set_(self, "sample_time_s", _finite_float(self.sample_time_s, "controller.sample_time_s",
+                                                  positive=True))
+        set_(self, "q", check_weights(self.q, "controller.q"))
+        W = _finite_array(self.lqr_W, (6,), "controller.lqr_W")
+        if np.any(W < 0):
+            raise MissionError(f"controller.lqr_W: expected non-negative weights, got {W.tolist()}",
+                               "controller.lqr_W")
+        R = _finite_array(self.lqr_R, (3,), "controller.lqr_R")
+        if np.any(R <= 0):
+            raise MissionError(f"controller.lqr_R: expected positive weights, got {R.tolist()}",
+                               "controller.lqr_R")
+        set_(self, "lqr_W", W)
+        set_(self, "lqr_R", R)
+        if not isinstance(self.lmi, dict):
+            raise MissionError("controller.lmi: expected a table of LMI design parameters",
+                               "controller.lmi")
+
+
+def check_weights(q: Any, name: str = "q") -> np.ndarray:
+    """Validate projection weights: three finite numbers > 0. Raises MissionError naming ``name``."""
+    arr = _finite_array(q, (3,), name)
+    if np.any(arr <= 0):
+        raise MissionError(f"{name}: expected three positive projection weights (only ratios matter), "
+                           f"got {arr.tolist()}", name)
+    return arr
+
+
+@dataclass(frozen=True)
+class Mission:
+    """A complete mission description. Build it with :func:`load_mission` or from the specs."""
+
+    name: str
+    orbit: OrbitSpec
+    spacecraft: SpacecraftSpec
+    magnetorquers: MagnetorquerSpec
+    controller: ControllerSpec = field(default_factory=ControllerSpec)
+    x0: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    description: str = ""
+    source: str = ""
+
+    def __post_init__(self):
+        if not isinstance(self.name, str) or not self.name:
+            raise MissionError(f"name: expected a non-empty string, got {self.name!r}", "name")
+        for attr, cls in (("orbit", OrbitSpec), ("spacecraft", SpacecraftSpec),
+                          ("magnetorquers", MagnetorquerSpec), ("controller", ControllerSpec)):
+            if not isinstance(getattr(self, attr), cls):
+                raise MissionError(f"{attr}: expected a {cls.__name__}", attr)
+        object.__setattr__(self, "x0", _finite_array(self.x0, (6,), "initial_state.x0"))
+
+    def replace(self, **changes) -> "Mission":
+        """A copy with some top-level fields replaced (specs are re-validated)."""
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        """A JSON-serialisable description (used for input hashes in reports)."""
+        def conv(obj):
+            if isinstance(obj, np.ndarray):
+                return obj.tolist()
+            if dataclasses.is_dataclass(obj):
+                return {f.name: conv(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+            if isinstance(obj, dict):
+                return {k: conv(v) for k, v in obj.items()}
+            return obj
+        return conv(self)
+
+    def digest(self) -> str:
+        """SHA-256 of the canonical JSON description (first 16 hex digits)."""
+        text = json.dumps(self.to_dict(), sort_keys=True, default=str)
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+# --------------------------------------------------------------------------- loading
+
+def shipped_missions() -> list[str]:
+    """Names of the missions shipped with the package."""
+    return sorted(p.stem for p in MISSIONS_DIR.glob("*.toml"))
+
+
+def _take(table: dict, section: str, allowed: set[str]) -> dict:
+    unknown = set(table) - allowed
+    if unknown:
+        raise MissionError(f"[{section}]: unknown field(s) {sorted(unknown)}; allowed: {sorted(allowed)}",
+                           f"{section}.{sorted(unknown)[0]}")
+    return table
+
+
+def mission_from_dict(data: dict, source: str = "") -> Mission:
+    """Build a :class:`Mission` from the nested dict of a mission TOML file."""
+    if not isinstance(data, dict):
+        raise MissionError("expected a table of mission sections", "mission")
+    top = _take(data, "mission", {"name", "description", "orbit", "spacecraft", "magnetorquers",
+                                  "controller", "initial_state"})
+    for sec in ("orbit", "spacecraft", "magnetorquers"):
+        if sec not in top or not isinstance(top[sec], dict):
+            raise MissionError(f"[{sec}]: missing section", sec)
+    o = _take(dict(top["orbit"]), "orbit", {f.name for f in dataclasses.fields(OrbitSpec)}
+              | {"radius_km"})
+    if "radius_km" in o:
+        if "altitude_km" in o:
+            raise MissionError("[orbit]: give altitude_km or radius_km, not both", "orbit.radius_km")
+        r = _finite_float(o.pop("radius_km"), "orbit.radius_km", positive=True)
+        o["altitude_km"] = r - float(o.get("earth_radius_km", 6378.0))
+    if "altitude_km" not in o or "inclination_deg" not in o:
+        raise MissionError("[orbit]: altitude_km (or radius_km) and inclination_deg are required",
+                           "orbit.altitude_km")
+    orbit = OrbitSpec(**o)
+    s = _take(dict(top["spacecraft"]), "spacecraft",
+              {"inertia_kgm2", "inertia_center_kgm2", "inertia_halfwidth_kgm2", "residual_dipole_Am2",
+               "cp_offset_m", "drag_area_m2", "drag_coefficient", "air_density_kgm3"})
+    if "inertia_kgm2" not in s:
+        raise MissionError("[spacecraft]: inertia_kgm2 is required", "spacecraft.inertia_kgm2")
+    J = s.pop("inertia_kgm2")
+    center = s.pop("inertia_center_kgm2", J)
+    half = s.pop("inertia_halfwidth_kgm2", np.zeros((3, 3)))
+    sc = SpacecraftSpec(inertia_kgm2=J, inertia_box=InertiaBox(center, half), **s)
+    m = _take(dict(top["magnetorquers"]), "magnetorquers", {"m_max_Am2", "saturation"})
+    if "m_max_Am2" not in m:
+        raise MissionError("[magnetorquers]: m_max_Am2 is required", "magnetorquers.m_max_Am2")
+    mt = MagnetorquerSpec(**m)
+    c = _take(dict(top.get("controller", {})), "controller",
+              {"sample_time_s", "q", "lqr_W", "lqr_R", "lmi"})
+    ctrl = ControllerSpec(**c)
+    init = _take(dict(top.get("initial_state", {})), "initial_state", {"x0"})
+    return Mission(name=top.get("name", "mission"), orbit=orbit, spacecraft=sc, magnetorquers=mt,
+                   controller=ctrl, x0=init.get("x0", np.zeros(6)),
+                   description=top.get("description", ""), source=source)
+
+
+def load_mission(name_or_path: str | Path | Mission) -> Mission:
+    """Load a mission: a shipped name (e.g. ``"goce"``) or the path of a TOML file.
+
+    Parameters
+    ----------
+    name_or_path : str or Path or Mission
+        Shipped mission name (see :func:`shipped_missions`) or path to a ``.toml`` file. A
+        :class:`Mission` is returned unchanged.
+
+    Raises
+    ------
+    MissionError
+        If the file does not exist, is not valid TOML, or holds an invalid value (``field`` names it).
+    """
+    if isinstance(name_or_path, Mission):
+        return name_or_path
+    if not isinstance(name_or_path, (str, Path)):
+        raise MissionError(f"expected a mission name or a TOML path, got {name_or_path!r}", "mission")
+    p = Path(name_or_path)
+    if p.suffix != ".toml" and (MISSIONS_DIR / f"{p.name}.toml").exists() and not p.exists():
+        p = MISSIONS_DIR / f"{p.name}.toml"
+    if not p.is_file():
+        raise MissionError(f"mission {str(name_or_path)!r}: no such file and no shipped mission of that "
+                           f"name; shipped missions: {shipped_missions()}", "mission")
+    try:
+        data = tomllib.loads(p.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise MissionError(f"mission file {p}: invalid TOML ({exc})", "mission") from None
+    return mission_from_dict(data, source=str(p))

@@ -1,0 +1,45 @@
+"""Tilted-dipole geomagnetic field along a circular orbit (seed eq. 2.14), in orbit axes (LORF)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def field_orbit(t, rate_rad_s: float, strength_T: float, xi_deg: float, eta_deg: float = 0.0) -> np.ndarray:
+    """Field vector b(t) in orbit axes (LORF: x along track, y opposite the orbit normal, z nadir).
+
+    Parameters
+    ----------
+    t : float or array_like
+        Time since the ascending node [s].
+    rate_rad_s : float
+        Orbit rate omega0 [rad/s].
+    strength_T : float
+        mu_m / a0^3 [T].
+    xi_deg, eta_deg : float
+        Inclination to the geomagnetic equator and node offset [deg].
+
+    Returns
+    -------
+    ndarray, shape t.shape + (3,)
+        b(t) [T].
+
+    Notes
+    -----
+    Seed (2.14): ``b = (mu_m/a0^3) [sin xi cos(w0 t - eta), -cos xi, 2 sin xi sin(w0 t - eta)]``
+    (the seed's 2.15 has a typo in the third component, SPEC section 8).
+    """
+    t = np.asarray(t, dtype=float)
+    xi = np.deg2rad(xi_deg)
+    arg = rate_rad_s * t - np.deg2rad(eta_deg)
+    out = np.empty(t.shape + (3,))
+    out[..., 0] = np.sin(xi) * np.cos(arg)
+    out[..., 1] = -np.cos(xi)
+    out[..., 2] = 2.0 * np.sin(xi) * np.sin(arg)
+    return strength_T * out
+
+
+def mission_field(mission, t) -> np.ndarray:
+    """b(t) in orbit axes [T] for a :class:`~robustmag.mission.Mission`."""
+    o = mission.orbit
+    return field_orbit(t, o.rate_rad_s, o.field_strength_T, o.xi_deg, o.eta_deg)

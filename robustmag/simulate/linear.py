@@ -1,0 +1,214 @@
+"""Linear periodic simulation of the true loop (seed ch. 5).
+
+``dx/dt = A(J) x + B(J) [Gamma(q, b(t)) (-K x) + m0 x b(t) + T_bias(J)]``
+
+with the residual-dipole torque ``m0 x b`` (seed 2.4.3) and the constant torque ``T_bias`` that
+products of inertia cause at the LORF attitude (SPEC section 2). The field is the tilted dipole in
+orbit axes (equal to body axes to first order). Batched over inertias: one fixed-step RK4
+integration advances every inertia at once; ``method="ode"`` integrates one inertia with
+``scipy.integrate.solve_ivp`` (DOP853) as the independent reference.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from ..errors import InputError
+from ..mission import check_inertia, load_mission
+from ..model.allocation import dipole_command, saturate, weighted_projection
+from ..model.dynamics import linear_matrices
+from ..model.field import mission_field
+from .result import SimulationResult
+
+LINEAR_METHODS = ("rk4", "ode")
+
+
+def _check_orbits(orbits) -> float:
+    if isinstance(orbits, bool) or not isinstance(orbits, (int, float)) or not np.isfinite(orbits) \
+            or orbits <= 0:
+        raise InputError(f"orbits: expected a positive number of orbits, got {orbits!r}", "orbits")
+    return float(orbits)
+
+
+def _vector3(v, name):
+    arr = np.asarray(v, dtype=float)
+    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
+        raise InputError(f"{name}: expected 3 finite numbers, got {v!r}", name)
+    return arr
+
+
+def simulate_linear(mission, design, *, orbits: float = 10.0, residual_dipole_Am2=None, x0=None,
+                    inertia=None, steps_per_orbit: int = 2000, output_per_orbit: int = 400,
+                    method: str = "rk4", saturation: bool = False, bias: bool = True,
+                    rtol: float = 1e-9) -> SimulationResult:
+    """Simulate the linear periodic closed loop.
+
+    Parameters
+    ----------
+    mission : Mission or str
+    design : Design
+    orbits : float
+        Duration in orbits.
+    residual_dipole_Am2 : array_like (3,), optional
+        Residual dipole [A m^2]; default ``(0, 0, 0)`` (pass ``mission.spacecraft.residual_dipole_Am2``
+        or ``(2, 2, 2)`` for the seed's disturbed case).
+    x0 : array_like (6,), optional
+        Initial state; default the mission's.
+    inertia : array_like (3, 3) or (n, 3, 3), optional
+        Inertia of the simulated satellite(s); default the design inertia of the mission. A batch
+        returns batched histories (leading axis n).
+    steps_per_orbit : int
+        RK4 steps per orbit (default 2000, a 2.7 s step for GOCE: the loop's fastest mode is
+        about 100 times slower).
+    output_per_orbit : int
+        Stored samples per orbit (must divide ``steps_per_orbit``).
+    method : {"rk4", "ode"}
+        Batched fixed-step RK4, or solve_ivp DOP853 (one inertia only, ``rtol``).
+    saturation : bool
+        Clip the commanded dipole at the magnetorquer limits (the linear loop of the seed has none).
+    bias : bool
+        Include the constant products-of-inertia torque.
+    """
+    mission = load_mission(mission)
+    orbits = _check_orbits(orbits)
+    if method not in LINEAR_METHODS:
+        raise InputError(f"method: expected one of {LINEAR_METHODS}, got {method!r}", "method")
+    if not isinstance(steps_per_orbit, (int, np.integer)) or steps_per_orbit < 10:
+        raise InputError(f"steps_per_orbit: expected an integer >= 10, got {steps_per_orbit!r}",
+                         "steps_per_orbit")
+    if not isinstance(output_per_orbit, (int, np.integer)) or output_per_orbit < 1 \
+            or steps_per_orbit % output_per_orbit:
+        raise InputError(f"output_per_orbit: expected a positive divisor of steps_per_orbit "
+                         f"({steps_per_orbit}), got {output_per_orbit!r}", "output_per_orbit")
+    m0 = np.zeros(3) if residual_dipole_Am2 is None else _vector3(residual_dipole_Am2,
+                                                                   "residual_dipole_Am2")
+    x0 = mission.x0 if x0 is None else np.asarray(x0, dtype=float)
+    if x0.shape != (6,) or not np.all(np.isfinite(x0)):
+        raise InputError(f"x0: expected 6 finite numbers, got {x0!r}", "x0")
+    if inertia is None:
+        J = mission.spacecraft.inertia_kgm2
+    else:
+        J = np.asarray(inertia, dtype=float)
+        if J.ndim == 2:
+            J = check_inertia(J, "inertia")
+        elif J.ndim == 3 and J.shape[1:] == (3, 3):
+            for k in range(J.shape[0]):
+                check_inertia(J[k], f"inertia[{k}]")
+        else:
+            raise InputError(f"inertia: expected (3, 3) or (n, 3, 3), got shape {J.shape}", "inertia")
+    batched = J.ndim == 3
+    Jb = J if batched else J[None]
+    if method == "ode" and batched:
+        raise InputError("method='ode' integrates one inertia; pass a (3, 3) inertia or use 'rk4'",
+                         "method")
+    w0, period = mission.orbit.rate_rad_s, mission.orbit.period_s
+    A, B, tb = linear_matrices(Jb, w0)
+    if not bias:
+        tb = np.zeros_like(tb)
+    K, q = design.K, design.q
+    mt = mission.magnetorquers
+
+    def control(t, X):
+        b = mission_field(mission, t)
+        G = weighted_projection(q, b)
+        t_mr = -np.einsum("...ij,...j->...i", G, X @ K.T)
+        m = dipole_command(t_mr, b)
+        if saturation:
+            m = saturate(m, mt.m_max_Am2, mt.saturation)
+            t_mr = np.cross(m, b)
+        return t_mr, m, np.cross(m0, b)
+
+    def rhs(t, X):
+        t_mr, _, t_d = control(t, X)
+        u = t_mr + t_d + tb
+        return np.einsum("bij,bj->bi", A, X) + np.einsum("bij,bj->bi", B, u)
+
+    n_steps = int(round(orbits * steps_per_orbit))
+    every = steps_per_orbit // output_per_orbit
+    h = period / steps_per_orbit
+    t_out = np.arange(0, n_steps + 1, every) * h
+    X = np.broadcast_to(x0, (Jb.shape[0], 6)).copy()
+    if method == "rk4" and not saturation:
+        xs = _rk4_affine(mission, design, A, B, tb, m0, X, h, steps_per_orbit, n_steps, every)
+    elif method == "rk4":
+        xs = np.empty((len(t_out), Jb.shape[0], 6))
+        xs[0] = X
+        k_out = 1
+        for i in range(n_steps):
+            t = i * h
+            k1 = rhs(t, X)
+            k2 = rhs(t + h / 2, X + h / 2 * k1)
+            k3 = rhs(t + h / 2, X + h / 2 * k2)
+            k4 = rhs(t + h, X + h * k3)
+            X = X + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+            if (i + 1) % every == 0:
+                xs[k_out] = X
+                k_out += 1
+        xs = np.moveaxis(xs, 0, 1)  # (batch, n_t, 6)
+    else:
+        sol = solve_ivp(lambda t, x: rhs(t, x[None])[0], (0.0, t_out[-1]), x0, method="DOP853",
+                        t_eval=t_out, rtol=rtol, atol=rtol * 1e-6)
+        if not sol.success:
+            raise RuntimeError(f"solve_ivp failed: {sol.message}")
+        xs = sol.y.T[None]
+    with np.errstate(all="ignore"):
+        t_mr, m, t_d = control(t_out[None, :], xs)
+    inputs = {"model": "linear", "orbits": orbits, "residual_dipole_Am2": m0.tolist(),
+              "x0": x0.tolist(), "steps_per_orbit": steps_per_orbit, "method": method,
+              "saturation": saturation, "bias": bias, "design": design.label,
+              "mission": mission.name, "mission_digest": mission.digest()}
+    res = SimulationResult.from_histories(
+        t_out, xs, m, t_mr, t_d, period_s=period, m_max_Am2=mt.m_max_Am2, inputs=inputs,
+        inertia_kgm2=J)
+    return res if batched else res.item(0)
+
+
+_MAX_MAP_BYTES = 150e6
+
+
+def _rk4_affine(mission, design, A, B, tb, m0, X, h, n_per, n_steps, every):
+    """RK4 of the linear periodic loop as precomputed affine one-step maps over one orbit.
+
+    The loop is linear in x with T-periodic coefficients, so the RK4 step from phase k is an
+    affine map ``z -> M_k z`` of ``z = [x; 1]``; the maps of one orbit are computed at once
+    (vectorised) and then applied cyclically. Identical to stepping RK4 on the state.
+    """
+    nb = A.shape[0]
+    t = np.arange(n_per) * h
+    out = []
+    chunk = max(1, int(_MAX_MAP_BYTES // (n_per * 49 * 8 * 3)))
+    for lo in range(0, nb, chunk):
+        sl = slice(lo, min(nb, lo + chunk))
+        maps = []
+        for tt in (t, t + h / 2, t + h):
+            b = mission_field(mission, tt)                              # (N, 3)
+            G = weighted_projection(design.q, b)                        # (N, 3, 3)
+            GK = G @ design.K                                           # (N, 3, 6)
+            Acl = A[sl, None] - np.einsum("bij,njk->bnik", B[sl], GK)   # (b, N, 6, 6)
+            f = np.einsum("bij,bnj->bni", B[sl], np.cross(m0, b)[None] + tb[sl, None])
+            Z = np.zeros(Acl.shape[:2] + (7, 7))
+            Z[..., :6, :6] = Acl
+            Z[..., :6, 6] = f
+            maps.append(Z)
+        Z0, Zh, Z1 = maps
+        eye = np.eye(7)
+        K1 = Z0
+        K2 = Zh @ (eye + h / 2 * K1)
+        K3 = Zh @ (eye + h / 2 * K2)
+        K4 = Z1 @ (eye + h * K3)
+        M = eye + h / 6 * (K1 + 2 * K2 + 2 * K3 + K4)                  # (b, N, 7, 7)
+        z = np.concatenate([X[sl], np.ones((X[sl].shape[0], 1))], axis=1)
+        n_out = n_steps // every + 1
+        zs = np.empty((n_out, z.shape[0], 6))
+        zs[0] = z[:, :6]
+        k_out = 1
+        Mt = np.ascontiguousarray(np.moveaxis(M, 1, 0))                # (N, b, 7, 7)
+        with np.errstate(all="ignore"):
+            for i in range(n_steps):
+                z = np.einsum("bij,bj->bi", Mt[i % n_per], z)
+                if (i + 1) % every == 0:
+                    zs[k_out] = z[:, :6]
+                    k_out += 1
+        out.append(np.moveaxis(zs, 0, 1))
+    return np.concatenate(out, axis=0)

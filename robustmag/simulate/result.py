@@ -1,0 +1,136 @@
+"""Result type of every simulation (linear or nonlinear, single or batched)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .metrics import settling_orbits, steady_amplitude
+
+DIVERGENCE_ANGLE_RAD = np.pi / 2  # an angle beyond 90 deg (or a non-finite state) means diverged
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """Time histories and the seed's metrics.
+
+    Histories may carry a leading batch axis (Monte Carlo); :meth:`item` extracts one run.
+
+    Attributes
+    ----------
+    t_s : ndarray (n_t,)
+        Time [s].
+    x : ndarray (..., n_t, 6)
+        State: roll, pitch, yaw [rad] relative to the orbit frame, and their rates [rad/s].
+    dipole_Am2 : ndarray (..., n_t, 3)
+        Commanded (after saturation, if any) dipole [A m^2], body axes.
+    control_torque_Nm : ndarray (..., n_t, 3)
+        Magnetic control torque m x b [N m].
+    disturbance_torque_Nm : ndarray (..., n_t, 3)
+        Residual-dipole (and aerodynamic, nonlinear model) torque [N m].
+    period_s : float
+        Orbit period [s].
+    steady_amplitude_deg : ndarray (..., 3)
+        max |angle| over the last 2 orbits [deg] (roll, pitch, yaw).
+    settling_orbits_axis : ndarray (..., 3)
+        Settling time per axis [orbits] (definition in :mod:`robustmag.simulate.metrics`).
+    settling_orbits : ndarray (...) or float
+        Max over the axes.
+    peak_dipole_Am2, steady_dipole_Am2 : ndarray (..., 3)
+    saturation_fraction : ndarray (...) or float
+        Fraction of samples with some axis at the magnetorquer limit.
+    diverged : ndarray (...) of bool, or bool
+        Non-finite state or an angle beyond 90 degrees.
+    inputs : dict
+        Everything needed to reproduce the run (seeds, orbits, disturbances ...).
+    """
+
+    t_s: np.ndarray
+    x: np.ndarray
+    dipole_Am2: np.ndarray
+    control_torque_Nm: np.ndarray
+    disturbance_torque_Nm: np.ndarray
+    period_s: float
+    steady_amplitude_deg: np.ndarray
+    settling_orbits_axis: np.ndarray
+    settling_orbits: np.ndarray
+    peak_dipole_Am2: np.ndarray
+    steady_dipole_Am2: np.ndarray
+    saturation_fraction: np.ndarray
+    diverged: np.ndarray
+    inertia_kgm2: np.ndarray | None = None
+    inputs: dict = field(default_factory=dict)
+
+    @classmethod
+    def from_histories(cls, t_s, x, dipole, torque, disturbance, *, period_s, m_max_Am2,
+                       inputs=None, inertia_kgm2=None, window_orbits: float = 2.0):
+        """Build a result and compute the metrics from histories of shape (..., n_t, k)."""
+        t_s = np.asarray(t_s, dtype=float)
+        x = np.asarray(x, dtype=float)
+        dipole = np.broadcast_to(dipole, x.shape[:-1] + (3,))
+        torque = np.broadcast_to(torque, x.shape[:-1] + (3,))
+        disturbance = np.broadcast_to(disturbance, x.shape[:-1] + (3,))
+        ang = x[..., :3]
+        finite = np.all(np.isfinite(x), axis=(-2, -1))
+        diverged = ~finite | np.any(np.abs(np.nan_to_num(ang, nan=np.inf)) > DIVERGENCE_ANGLE_RAD,
+                                    axis=(-2, -1))
+        with np.errstate(invalid="ignore"):
+            amp = np.rad2deg(steady_amplitude(t_s, ang, period_s, window_orbits))
+            settle = settling_orbits(t_s, ang, period_s, window_orbits)
+            peak_m = np.max(np.abs(dipole), axis=-2)
+            steady_m = steady_amplitude(t_s, dipole, period_s, window_orbits)
+            at_limit = np.any(np.abs(dipole) >= np.asarray(m_max_Am2) * (1 - 1e-9), axis=-1)
+        settle = np.where(diverged[..., None], np.inf, settle)
+        return cls(t_s=t_s, x=x, dipole_Am2=np.asarray(dipole), control_torque_Nm=np.asarray(torque),
+                   disturbance_torque_Nm=np.asarray(disturbance), period_s=float(period_s),
+                   steady_amplitude_deg=amp, settling_orbits_axis=settle,
+                   settling_orbits=np.max(settle, axis=-1), peak_dipole_Am2=peak_m,
+                   steady_dipole_Am2=steady_m, saturation_fraction=np.mean(at_limit, axis=-1),
+                   diverged=diverged, inertia_kgm2=inertia_kgm2, inputs=dict(inputs or {}))
+
+    @property
+    def batch_size(self) -> int | None:
+        """Number of runs in a batched result, None for a single run."""
+        return None if self.x.ndim == 2 else self.x.shape[0]
+
+    def item(self, k: int) -> "SimulationResult":
+        """Run ``k`` of a batched result (scalars unwrapped)."""
+        if self.x.ndim == 2:
+            return self
+        J = None if self.inertia_kgm2 is None else np.asarray(self.inertia_kgm2)
+        if J is not None and J.ndim == 3:
+            J = J[k]
+        return SimulationResult(
+            t_s=self.t_s, x=self.x[k], dipole_Am2=self.dipole_Am2[k],
+            control_torque_Nm=self.control_torque_Nm[k],
+            disturbance_torque_Nm=self.disturbance_torque_Nm[k], period_s=self.period_s,
+            steady_amplitude_deg=self.steady_amplitude_deg[k],
+            settling_orbits_axis=self.settling_orbits_axis[k],
+            settling_orbits=float(self.settling_orbits[k]), peak_dipole_Am2=self.peak_dipole_Am2[k],
+            steady_dipole_Am2=self.steady_dipole_Am2[k],
+            saturation_fraction=float(self.saturation_fraction[k]), diverged=bool(self.diverged[k]),
+            inertia_kgm2=J, inputs=self.inputs)
+
+    @property
+    def t_orbits(self) -> np.ndarray:
+        """Time in orbits."""
+        return self.t_s / self.period_s
+
+    @property
+    def angles_deg(self) -> np.ndarray:
+        """Roll, pitch, yaw [deg], shape (..., n_t, 3)."""
+        return np.rad2deg(self.x[..., :3])
+
+    def summary(self) -> dict:
+        """Metrics as a JSON-serialisable dict."""
+        def conv(v):
+            v = np.asarray(v)
+            return v.item() if v.ndim == 0 else v.tolist()
+        return {"steady_amplitude_deg": conv(self.steady_amplitude_deg),
+                "settling_orbits": conv(self.settling_orbits),
+                "settling_orbits_axis": conv(self.settling_orbits_axis),
+                "peak_dipole_Am2": conv(self.peak_dipole_Am2),
+                "steady_dipole_Am2": conv(self.steady_dipole_Am2),
+                "saturation_fraction": conv(self.saturation_fraction),
+                "diverged": conv(self.diverged), "inputs": self.inputs}

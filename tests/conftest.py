@@ -1,0 +1,18 @@
+import os
+
+import numpy as np
+import pytest
+
+os.environ.setdefault("MPLBACKEND", "Agg")
+
+import robustmag as rm  # noqa: E402
+
+
+@pytest.fixture(scope="session")
+def goce():
+    return rm.load_mission("goce")
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(12345)

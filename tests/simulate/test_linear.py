@@ -1,0 +1,72 @@
+"""Linear periodic simulation of the true loop and its metrics."""
+
+import numpy as np
+import pytest
+
+import robustmag as rm
+from robustmag.simulate.linear import simulate_linear
+from robustmag.simulate.metrics import settling_orbits
+
+
+@pytest.fixture(scope="module")
+def seed13(goce):
+    return rm.design_lqr(goce, q=(13, 1, 1), gamma_bar="seed")
+
+
+def test_rk4_matches_solve_ivp(goce, seed13):
+    # fixed-step RK4 (2000 steps/orbit, precomputed affine maps) vs adaptive DOP853 (rtol 1e-10):
+    # two independent integrators of the same periodic ODE
+    a = simulate_linear(goce, seed13, orbits=2, residual_dipole_Am2=(2, 2, 2))
+    b = simulate_linear(goce, seed13, orbits=2, residual_dipole_Am2=(2, 2, 2), method="ode", rtol=1e-10)
+    assert np.max(np.abs(a.x - b.x)) < 1e-8 * np.max(np.abs(a.x))
+    assert np.allclose(a.dipole_Am2, b.dipole_Am2, rtol=1e-6, atol=1e-6)
+
+
+def test_saturating_path_equals_affine_path_when_unsaturated(goce, seed13):
+    a = simulate_linear(goce, seed13, orbits=1, residual_dipole_Am2=(2, 2, 2))
+    b = simulate_linear(goce, seed13, orbits=1, residual_dipole_Am2=(2, 2, 2), saturation=True)
+    assert np.max(a.peak_dipole_Am2) < 400
+    assert np.allclose(a.x, b.x, rtol=1e-10, atol=1e-14)
+
+
+def test_batch_equals_single(goce, seed13):
+    J = goce.spacecraft.inertia_box.sample(3, seed=1)
+    batch = simulate_linear(goce, seed13, orbits=1, inertia=J)
+    one = simulate_linear(goce, seed13, orbits=1, inertia=J[2])
+    assert np.allclose(batch.item(2).x, one.x, rtol=1e-12, atol=1e-16)
+    assert batch.steady_amplitude_deg.shape == (3, 3)
+
+
+def test_seed_disturbed_case_is_reproduced(goce, seed13):
+    # Seed fig. 5.8: with q1 = 13 and the 2 A m^2 residual dipole, steady roll "slightly below 2 deg"
+    # and yaw "about 0.7 deg". The seed reads amplitudes off plots (one digit), and its simulator
+    # details are unknown, so the check is loose: roll within [1.5, 3] deg, yaw within [0.5, 0.9].
+    s = rm.simulate(goce, seed13, orbits=10, residual_dipole_Am2=(2, 2, 2))
+    roll, pitch, yaw = s.steady_amplitude_deg
+    assert 1.5 < roll < 3.0 and 0.5 < yaw < 0.9 and pitch < 0.5
+    assert not s.diverged and s.settling_orbits < 5
+
+
+def test_products_of_inertia_give_a_static_offset(goce, seed13):
+    Jc = goce.spacecraft.inertia_box.center_kgm2
+    s = simulate_linear(goce, seed13, orbits=12, inertia=Jc, bias=True, x0=np.zeros(6))
+    s0 = simulate_linear(goce, seed13, orbits=12, inertia=Jc, bias=False, x0=np.zeros(6))
+    assert np.max(np.abs(s0.x)) == 0.0
+    assert np.max(s.steady_amplitude_deg) > 1e-3
+
+
+def test_settling_definition_on_a_decay():
+    T = 100.0
+    t = np.linspace(0, 10 * T, 2001)
+    ang = np.stack([np.exp(-t / T)] * 3, axis=-1)     # 5 % at t = 3 T
+    assert settling_orbits(t, ang, T)[0] == pytest.approx(3.0, abs=0.01)
+
+
+@pytest.mark.parametrize("kw,match", [
+    ({"orbits": 0}, "orbits"), ({"orbits": -1}, "orbits"), ({"residual_dipole_Am2": (1, 2)}, "residual"),
+    ({"inertia": np.eye(2)}, "inertia"), ({"method": "euler"}, "method"), ({"model": "exact"}, "model"),
+    ({"x0": np.zeros(5)}, "x0"), ({"steps_per_orbit": 2001}, "output_per_orbit"),
+])
+def test_bad_simulation_input(goce, seed13, kw, match):
+    with pytest.raises(ValueError, match=match):
+        rm.simulate(goce, seed13, **kw)

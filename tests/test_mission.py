@@ -1,0 +1,103 @@
+"""Mission specs: loading, and a clear ValueError naming the field for every bad value."""
+
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import robustmag as rm
+from robustmag.mission import MISSIONS_DIR, mission_from_dict
+
+
+def goce_dict():
+    return tomllib.loads((MISSIONS_DIR / "goce.toml").read_text())
+
+
+def test_goce_values(goce):
+    assert rm.shipped_missions() == ["goce"] or "goce" in rm.shipped_missions()
+    assert goce.orbit.radius_m == pytest.approx(6628e3)
+    assert np.allclose(goce.spacecraft.inertia_kgm2, np.diag([152.0, 2690.0, 2652.0]))
+    box = goce.spacecraft.inertia_box
+    assert box.n_params == 5 and box.vertices().shape == (32, 3, 3)
+    assert box.center_kgm2[0, 1] == -23.4 and box.halfwidth_kgm2[0, 2] == 5.0
+    # the seed's diagonal design inertia lies outside its own uncertainty box (SPEC section 7)
+    assert not goce.spacecraft.nominal_in_box
+    assert np.allclose(goce.x0, [0.01745] * 3 + [1.745e-5] * 3)
+    assert np.all(goce.magnetorquers.m_max_Am2 == 400.0)
+
+
+def test_load_by_path_and_errors(tmp_path):
+    p = Path(MISSIONS_DIR / "goce.toml")
+    assert rm.load_mission(p).digest() == rm.load_mission("goce").digest()
+    with pytest.raises(rm.MissionError, match="no such file"):
+        rm.load_mission("mars-orbiter")
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[orbit\n")
+    with pytest.raises(rm.MissionError, match="invalid TOML"):
+        rm.load_mission(bad)
+
+
+def test_samples_are_in_box_and_reproducible(goce):
+    box = goce.spacecraft.inertia_box
+    s1, s2 = box.sample(50, seed=7), box.sample(50, seed=7)
+    assert np.array_equal(s1, s2)
+    assert all(box.contains(J) for J in s1)
+    assert all(np.allclose(J, J.T) for J in s1)
+
+
+def _set(d, path, value):
+    sec, key = path.split(".")
+    d[sec][key] = value
+    return d
+
+
+BAD = [
+    ("spacecraft.inertia_kgm2", [[152, 10, 0], [0, 2690, 0], [0, 0, 2652]], "symmetric"),
+    ("spacecraft.inertia_kgm2", [[-152, 0, 0], [0, 2690, 0], [0, 0, 2652]], "positive definite"),
+    ("spacecraft.inertia_kgm2", [[152, 0, 0], [0, 2690, 0], [0, 0, float("nan")]], "finite"),
+    ("spacecraft.inertia_kgm2", [[1, 0, 0], [0, 1, 0], [0, 0, 5]], "triangle"),
+    ("spacecraft.inertia_kgm2", [[1, 0], [0, 1]], "shape"),
+    ("spacecraft.inertia_halfwidth_kgm2", [[200, 0, 0], [0, 0, 0], [0, 0, 0]], "vertex"),
+    ("spacecraft.inertia_halfwidth_kgm2", [[-1, 0, 0], [0, 0, 0], [0, 0, 0]], "non-negative"),
+    ("orbit.altitude_km", -250.0, "positive"),
+    ("orbit.altitude_km", float("nan"), "finite"),
+    ("orbit.inclination_deg", 200.0, r"\[0.0, 180.0\]"),
+    ("orbit.field_dipole_Wbm", 0.0, "positive"),
+    ("controller.q", [0.0, 1.0, 1.0], "positive"),
+    ("controller.q", [-13.0, 1.0, 1.0], "positive"),
+    ("controller.q", [13.0, 1.0], "shape"),
+    ("controller.lqr_R", [0.1, 0.0, 1.0], "positive"),
+    ("controller.sample_time_s", 0.0, "positive"),
+    ("magnetorquers.m_max_Am2", [400.0, -1.0, 400.0], "positive"),
+    ("magnetorquers.saturation", "clip", "saturation"),
+    ("spacecraft.residual_dipole_Am2", [2.0, "x", 2.0], "numbers"),
+    ("orbit.colour", "red", "unknown field"),
+]
+
+
+@pytest.mark.parametrize("path,value,message", BAD, ids=[f"{p}={v}" for p, v, _ in BAD])
+def test_invalid_mission_raises_naming_the_field(path, value, message):
+    d = _set(goce_dict(), path, value)
+    with pytest.raises(rm.MissionError, match=message) as exc:
+        mission_from_dict(d)
+    assert isinstance(exc.value, ValueError)
+    assert exc.value.field.split(".")[0] == path.split(".")[0]
+    assert path.split(".")[1] in str(exc.value) or path.split(".")[1] in exc.value.field
+
+
+def test_radius_instead_of_altitude():
+    d = goce_dict()
+    del d["orbit"]["altitude_km"]
+    d["orbit"]["radius_km"] = 6628.0
+    assert mission_from_dict(d).orbit.radius_m == pytest.approx(6628e3)
+    d["orbit"]["altitude_km"] = 250.0
+    with pytest.raises(rm.MissionError, match="not both"):
+        mission_from_dict(d)
+
+
+def test_missing_section():
+    d = goce_dict()
+    del d["magnetorquers"]
+    with pytest.raises(rm.MissionError, match="magnetorquers"):
+        mission_from_dict(d)
