@@ -24,3 +24,8 @@ __all__ = [
     "field_orbit", "gamma_bar", "iterate_q1", "linearize", "load_mission", "projection", "saturate",
     "shipped_missions", "simulate", "weighted_projection", "__version__",
 ]
+
+from .certify.floquet import floquet_exponents, floquet_multipliers  # noqa: E402
+from .certify.robust import Certificate, certify  # noqa: E402
+
+__all__ += ["Certificate", "certify", "floquet_exponents", "floquet_multipliers"]

@@ -1,0 +1,342 @@
+"""Robust Floquet check of the true periodic loop over the inertia box, and the certificate.
+
+``certify(mission, design)`` evaluates the spectral radius rho of the monodromy (continuous loop,
+or the lifted sampled-data loop) at
+
+1. the nominal (design) inertia and the box centre,
+2. all 2^p vertices of the box,
+3. ``samples`` random inertias (uniform in the box, ``seed``),
+4. a worst-case search: a bounded pattern search in the box's unit coordinates, maximising rho,
+   started from the worst vertices and samples (rho is not convex in J, so the corners and the
+   samples can both miss the worst case),
+
+all batched. Verdict (per evaluated inertia ``i``, with its numerical error estimate ``e_i``):
+
+* **unstable** if some ``rho_i - e_i > 1`` (a certain counterexample);
+* **stable** if every ``rho_i + e_i < 1`` and ``e_i <= error_ratio * (1 - rho_i)``;
+* **undecided** otherwise (the error is not small against the margin; refine ``rtol``).
+
+What is *proven* is the Floquet check of each evaluated loop (up to its error estimate); the
+claim over the whole box is *sampled* evidence (vertices, samples and search), not a proof.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import platform
+import time
+from dataclasses import dataclass, field
+from importlib import metadata
+
+import numpy as np
+
+from ..errors import InputError
+from ..mission import load_mission
+from . import satellite
+
+VERDICTS = ("stable", "unstable", "undecided")
+DEFAULT_ERROR_RATIO = 0.1
+
+
+def package_versions() -> dict:
+    """Versions of the packages a result depends on."""
+    out = {"python": platform.python_version()}
+    for name in ("robustmag", "numpy", "scipy", "slycot", "control", "cvxpy", "clarabel"):
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = None
+    return out
+
+
+@dataclass(frozen=True)
+class Certificate:
+    """Floquet certificate of a design over the inertia box.
+
+    Attributes
+    ----------
+    verdict : {"stable", "unstable", "undecided"}
+    stable : bool
+        ``verdict == "stable"``.
+    nominal_rho : float
+        Spectral radius of the monodromy at the design (nominal) inertia.
+    nominal_error : float
+        Its error estimate.
+    worst_rho : float
+        Largest rho found (vertices, samples, search, nominal and centre).
+    worst_inertia : ndarray (3, 3)
+        Where it occurs; ``worst_source`` says how it was found.
+    groups : dict
+        Per group ("nominal", "center", "vertices", "samples", "search"): inertias, rho, error
+        estimates, multipliers.
+    loop : str
+        ``"continuous"`` or ``"sampled"`` (with ``sample_time_s`` and ``samples_per_orbit``).
+    tolerances, inputs, versions, timings : dict
+    """
+
+    verdict: str
+    nominal_rho: float
+    nominal_error: float
+    worst_rho: float
+    worst_error: float
+    worst_inertia: np.ndarray
+    worst_source: str
+    groups: dict
+    loop: str
+    tolerances: dict
+    inputs: dict
+    versions: dict
+    timings: dict
+    proven: list = field(default_factory=list)
+    sampled: list = field(default_factory=list)
+
+    @property
+    def stable(self) -> bool:
+        return self.verdict == "stable"
+
+    @property
+    def margin(self) -> float:
+        """``1 - worst_rho``."""
+        return 1.0 - self.worst_rho
+
+    def meets(self, rho_max: float) -> bool:
+        """Whether the certificate is stable with ``worst_rho + worst_error <= rho_max``."""
+        return self.stable and self.worst_rho + self.worst_error <= rho_max
+
+    def to_dict(self) -> dict:
+        def conv(v):
+            if isinstance(v, np.ndarray):
+                if np.iscomplexobj(v):
+                    return {"re": v.real.tolist(), "im": v.imag.tolist()}
+                return v.tolist()
+            if isinstance(v, dict):
+                return {k: conv(x) for k, x in v.items()}
+            if isinstance(v, (list, tuple)):
+                return [conv(x) for x in v]
+            if isinstance(v, (np.floating, np.integer, np.bool_)):
+                return v.item()
+            return v
+        return conv({"verdict": self.verdict, "stable": self.stable, "nominal_rho": self.nominal_rho,
+                     "nominal_error": self.nominal_error, "worst_rho": self.worst_rho,
+                     "worst_error": self.worst_error, "worst_inertia_kgm2": self.worst_inertia,
+                     "worst_source": self.worst_source, "loop": self.loop,
+                     "proven": self.proven, "sampled": self.sampled, "tolerances": self.tolerances,
+                     "inputs": self.inputs, "versions": self.versions, "timings": self.timings,
+                     "groups": self.groups})
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), indent=2)
+
+    def to_markdown(self) -> str:
+        """Human-readable summary (the report's certificate section)."""
+        J = np.array2string(np.asarray(self.worst_inertia), precision=2, suppress_small=True)
+        lines = [
+            f"**Verdict: {self.verdict.upper()}** ({self.loop} loop"
+            + (f", Ts = {self.inputs.get('sample_time_s'):.4g} s, N = {self.inputs.get('samples_per_orbit')}"
+               if self.loop == "sampled" else "") + ")",
+            "",
+            "| quantity | value |", "|---|---|",
+            f"| nominal rho (design inertia) | {self.nominal_rho:.6f} ± {self.nominal_error:.1e} |",
+            f"| worst rho over the box | {self.worst_rho:.6f} ± {self.worst_error:.1e} |",
+            f"| margin 1 - worst rho | {self.margin:.4g} |",
+            f"| worst case found by | {self.worst_source} |",
+        ]
+        for g, d in self.groups.items():
+            r = np.asarray(d["rho"])
+            lines.append(f"| {g}: {r.size} loop(s), max rho | {r.max():.6f} |")
+        lines += ["", f"Worst inertia [kg m^2]:", "", "```", J, "```", "",
+                  "**Proven** (each to its numerical error estimate): " + "; ".join(self.proven), "",
+                  "**Sampled** (evidence, not proof): " + "; ".join(self.sampled), "",
+                  "Tolerances: " + ", ".join(f"{k} = {v}" for k, v in self.tolerances.items()), "",
+                  "Inputs: " + ", ".join(f"{k} = {v}" for k, v in self.inputs.items()
+                                          if k not in ("design_K",)), ""]
+        return "\n".join(lines)
+
+
+def _verdict(rho, err, error_ratio):
+    rho, err = np.asarray(rho), np.asarray(err)
+    if np.any(rho - err > 1.0):
+        return "unstable"
+    if np.all(rho + err < 1.0) and np.all(err <= error_ratio * (1.0 - rho)):
+        return "stable"
+    return "undecided"
+
+
+def _inputs_hash(mission, design, extra) -> str:
+    text = json.dumps({"mission": mission.to_dict(), "design": design.to_dict(), **extra},
+                      sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def certify(mission, design, *, samples: int = 500, seed: int = 0, vertices: bool = True,
+            search: bool = True, search_starts: int = 3, search_iterations: int = 12,
+            sample_time_s=None, periodic_gains=None, rtol: float = satellite.DEFAULT_RTOL,
+            error_ratio: float = DEFAULT_ERROR_RATIO, method: str = satellite.DEFAULT_METHOD,
+            progress: bool = False) -> Certificate:
+    """Certify the true periodic loop of ``design`` over the mission's inertia box.
+
+    Parameters
+    ----------
+    mission : Mission or str
+    design : Design
+    samples : int
+        Random inertias drawn uniformly in the box (the seed used 500).
+    seed : int
+        Seed of the samples.
+    vertices : bool
+        Check all 2^p vertices.
+    search : bool
+        Run the worst-case search.
+    search_starts, search_iterations : int
+        Number of starting points (worst candidates) and pattern-search iterations.
+    sample_time_s : float, optional
+        If given, certify the lifted **sampled-data** loop with this sample time (zero-order hold of
+        the dipole); otherwise the continuous loop.
+    periodic_gains : array_like (N, 3, 6), optional
+        Periodic ideal-torque gains of a sampled-data controller (requires ``sample_time_s``).
+    rtol : float
+        Relative tolerance of the Floquet refinement (two-resolution difference).
+    error_ratio : float
+        A stable verdict needs ``error <= error_ratio * (1 - rho)`` at every evaluated inertia.
+    method : str
+        Integrator of the transition factors (see :mod:`robustmag.certify.floquet`).
+
+    Returns
+    -------
+    Certificate
+    """
+    mission = load_mission(mission)
+    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 0:
+        raise InputError(f"samples: expected a non-negative integer, got {samples!r}", "samples")
+    if not (0 < error_ratio < 1):
+        raise InputError(f"error_ratio: expected a number in (0, 1), got {error_ratio!r}", "error_ratio")
+    if periodic_gains is not None and sample_time_s is None:
+        raise InputError("periodic_gains: a periodic controller is sampled; give sample_time_s too",
+                         "periodic_gains")
+    box = mission.spacecraft.inertia_box
+    timings = {}
+    sampled = sample_time_s is not None
+
+    def evaluate(J, eig="product"):
+        if sampled:
+            info, _ = satellite.sampled_multipliers(mission, design, J, sample_time_s=sample_time_s,
+                                                    periodic_gains=periodic_gains, rtol=rtol,
+                                                    method=method, eig=eig)
+        else:
+            info = satellite.continuous_multipliers(mission, design, J, rtol=rtol, method=method, eig=eig)
+        return (np.atleast_1d(info.spectral_radius), np.atleast_1d(info.error_estimate),
+                np.atleast_2d(info.multipliers), info)
+
+    groups = {}
+    t0 = time.perf_counter()
+    nominal = np.stack([mission.spacecraft.inertia_kgm2, box.center_kgm2])
+    rho, err, mu, info_nom = evaluate(nominal, eig="auto")   # periodic Schur where ill-conditioned
+    groups["nominal"] = {"inertias": nominal[:1], "rho": rho[:1], "error": err[:1], "multipliers": mu[:1]}
+    groups["center"] = {"inertias": nominal[1:], "rho": rho[1:], "error": err[1:], "multipliers": mu[1:]}
+    timings["nominal_s"] = time.perf_counter() - t0
+    cand_J, cand_u, cand_rho = [], [], []
+    if vertices and box.n_params:
+        t0 = time.perf_counter()
+        U = box.vertex_coordinates()
+        V = box.from_unit(U)
+        r, e, m_, _ = evaluate(V)
+        groups["vertices"] = {"inertias": V, "rho": r, "error": e, "multipliers": m_}
+        cand_u.append(U)
+        cand_rho.append(r)
+        timings["vertices_s"] = time.perf_counter() - t0
+    if samples and box.n_params:
+        t0 = time.perf_counter()
+        rng = np.random.default_rng(seed)
+        U = rng.uniform(-1.0, 1.0, size=(int(samples), box.n_params))
+        S = box.from_unit(U)
+        r, e, m_, _ = evaluate(S)
+        groups["samples"] = {"inertias": S, "rho": r, "error": e, "multipliers": m_}
+        cand_u.append(U)
+        cand_rho.append(r)
+        timings["samples_s"] = time.perf_counter() - t0
+    if search and cand_u:
+        t0 = time.perf_counter()
+        U = np.concatenate(cand_u)
+        R = np.concatenate(cand_rho)
+        starts = U[np.argsort(-R)[:search_starts]]
+        u_best, r_best, e_best, mu_best, n_eval = _pattern_search(
+            lambda u: evaluate(box.from_unit(u))[:3], starts, np.sort(R)[::-1][:search_starts],
+            search_iterations)
+        groups["search"] = {"inertias": box.from_unit(u_best), "rho": r_best, "error": e_best,
+                            "multipliers": mu_best, "unit_coordinates": u_best, "evaluations": n_eval}
+        timings["search_s"] = time.perf_counter() - t0
+    all_rho = np.concatenate([np.asarray(g["rho"]) for g in groups.values()])
+    all_err = np.concatenate([np.asarray(g["error"]) for g in groups.values()])
+    verdict = _verdict(all_rho, all_err, error_ratio)
+    best_g, best_k, best_r = None, 0, -np.inf
+    for g, d in groups.items():
+        k = int(np.argmax(d["rho"]))
+        if d["rho"][k] > best_r:
+            best_g, best_k, best_r = g, k, float(d["rho"][k])
+    worst = groups[best_g]
+    n_s = satellite.sample_count(mission, sample_time_s) if sampled else None
+    inputs = {"mission": mission.name, "mission_digest": mission.digest(), "design": design.label,
+              "design_K": design.K.tolist(), "q": design.q.tolist(), "samples": int(samples),
+              "seed": int(seed), "vertices": bool(vertices), "search": bool(search),
+              "search_starts": search_starts, "search_iterations": search_iterations,
+              "sample_time_s": None if not sampled else mission.orbit.period_s / n_s,
+              "samples_per_orbit": n_s, "periodic_gains": periodic_gains is not None,
+              "nominal_in_box": mission.spacecraft.nominal_in_box}
+    inputs["inputs_hash"] = _inputs_hash(mission, design, {k: v for k, v in inputs.items()
+                                                           if k != "design_K"})
+    proven = [f"Floquet multipliers of each evaluated {'sampled-data' if sampled else 'continuous'} "
+              f"loop ({all_rho.size} loops), to the stated error estimate (two resolutions)"]
+    if not mission.spacecraft.nominal_in_box:
+        proven.append("the nominal (design) inertia lies OUTSIDE the uncertainty box (as in the seed)")
+    sampled_txt = []
+    if "vertices" in groups:
+        sampled_txt.append(f"all {len(groups['vertices']['rho'])} vertices of the box")
+    if "samples" in groups:
+        sampled_txt.append(f"{samples} uniform random inertias (seed {seed})")
+    if "search" in groups:
+        sampled_txt.append(f"pattern search for the worst case from {search_starts} starts "
+                           f"({groups['search']['evaluations']} evaluations)")
+    sampled_txt.append("rho is not convex in the inertia: no claim for the unchecked points of the box")
+    return Certificate(
+        verdict=verdict, nominal_rho=float(groups["nominal"]["rho"][0]),
+        nominal_error=float(groups["nominal"]["error"][0]), worst_rho=best_r,
+        worst_error=float(worst["error"][best_k]), worst_inertia=np.asarray(worst["inertias"][best_k]),
+        worst_source=f"{best_g}[{best_k}]", groups=groups,
+        loop="sampled" if sampled else "continuous",
+        tolerances={"rtol": rtol, "error_ratio": error_ratio, "method": method,
+                    "steps": int(info_nom.steps)},
+        inputs=inputs, versions=package_versions(), timings=timings, proven=proven,
+        sampled=sampled_txt)
+
+
+def _pattern_search(evaluate, starts, start_rho, iterations, step0=0.5, step_min=1e-3):
+    """Bounded compass search in [-1, 1]^p maximising rho from several starts at once (batched).
+
+    Returns the final points, their rho, error estimates, multipliers and the evaluation count.
+    """
+    u = np.array(starts, dtype=float)
+    r = np.array(start_rho, dtype=float)
+    n, p = u.shape
+    step = np.full(n, step0)
+    n_eval = 0
+    dirs = np.concatenate([np.eye(p), -np.eye(p)])
+    for _ in range(iterations):
+        active = step >= step_min
+        if not np.any(active):
+            break
+        trial = np.clip(u[active, None, :] + step[active, None, None] * dirs[None], -1.0, 1.0)
+        rt, _, _ = evaluate(trial.reshape(-1, p))
+        n_eval += rt.size
+        rt = rt.reshape(-1, 2 * p)
+        best = np.argmax(rt, axis=1)
+        idx = np.flatnonzero(active)
+        for j, i in enumerate(idx):
+            if rt[j, best[j]] > r[i] + 1e-12:
+                u[i], r[i] = trial[j, best[j]], rt[j, best[j]]
+                step[i] *= 1.5
+            else:
+                step[i] *= 0.5
+    rho, err, mu = evaluate(u)
+    n_eval += len(u)
+    return u, rho, err, mu, n_eval
