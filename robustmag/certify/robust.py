@@ -26,6 +26,7 @@ import hashlib
 import json
 import platform
 import time
+import warnings
 from dataclasses import dataclass, field
 from importlib import metadata
 
@@ -170,7 +171,7 @@ def _inputs_hash(mission, design, extra) -> str:
 
 
 def certify(mission, design, *, samples: int = 500, seed: int = 0, vertices: bool = True,
-            search: bool = True, search_starts: int = 3, search_iterations: int = 12,
+            search: bool = True, search_starts: int = 3, search_iterations: int = 10,
             sample_time_s=None, periodic_gains=None, rtol: float = satellite.DEFAULT_RTOL,
             error_ratio: float = DEFAULT_ERROR_RATIO, method: str = satellite.DEFAULT_METHOD,
             progress: bool = False) -> Certificate:
@@ -218,13 +219,28 @@ def certify(mission, design, *, samples: int = 500, seed: int = 0, vertices: boo
     timings = {}
     sampled = sample_time_s is not None
 
+    resolution = {}
+
     def evaluate(J, eig="product"):
+        # the first (nominal) evaluation refines adaptively; later batches start from the
+        # resolution it found (computing it and half of it, so the error estimate is kept)
+        # and refine further only where needed (a RuntimeWarning marks an unconverged batch,
+        # whose larger error estimate then makes the verdict undecided rather than wrong).
+        fixed = resolution.get("steps")
         if sampled:
             info, _ = satellite.sampled_multipliers(mission, design, J, sample_time_s=sample_time_s,
                                                     periodic_gains=periodic_gains, rtol=rtol,
                                                     method=method, eig=eig)
         else:
-            info = satellite.continuous_multipliers(mission, design, J, rtol=rtol, method=method, eig=eig)
+            with warnings.catch_warnings():
+                if fixed is not None:   # an unconverged fixed attempt is redone adaptively below
+                    warnings.simplefilter("ignore", RuntimeWarning)
+                info = satellite.continuous_multipliers(mission, design, J, rtol=rtol, method=method,
+                                                        eig=eig, steps=fixed)
+            if fixed is not None and not info.converged:
+                info = satellite.continuous_multipliers(mission, design, J, rtol=rtol, method=method,
+                                                        eig=eig)
+        resolution.setdefault("steps", max(1, info.steps // 2))
         return (np.atleast_1d(info.spectral_radius), np.atleast_1d(info.error_estimate),
                 np.atleast_2d(info.multipliers), info)
 
