@@ -1,0 +1,27 @@
+"""The thesis reproduction study runs end to end on small settings and writes its report."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_thesis_study_quick(tmp_path):
+    out = tmp_path / "thesis"
+    r = subprocess.run([sys.executable, str(ROOT / "studies" / "thesis_reproduction.py"), "-o", str(out),
+                        "--quick"], capture_output=True, text=True, timeout=600,
+                       env={**__import__("os").environ, "MPLBACKEND": "Agg"})
+    assert r.returncode == 0, r.stderr
+    assert "report.md" in r.stdout
+    md = (out / "report.md").read_text()
+    assert "| seed | 13 |" in md and "| corrected | 13 |" in md
+    html = (out / "report.html").read_text()
+    assert "data:image/png;base64" in html
+    res = json.loads((out / "results.json").read_text())
+    rows = res["results"]["table"]
+    assert {r["Gamma_bar"] for r in rows} == {"seed", "corrected"}
+    assert {r["q1"] for r in rows} == {1.0, 7.0, 13.0}
+    # per variant: fig. 5.3, 5.4, 5.6, 5.7, 5.5, 5.8, 5.9/5.10 (q1 = 1 and 13), 5.11
+    assert len(list((out / "figures").glob("fig5.*.png"))) == 18
