@@ -27,6 +27,13 @@ Ordering
 Multipliers
     Sorted by decreasing modulus, ties (complex-conjugate pairs) by decreasing angle, so the
     member with positive imaginary part comes first.
+Eigenvalues of the product
+    ``"periodic_schur"`` is a periodic QR (orthogonal) iteration written here in numpy, batched
+    over items: it never forms the product and keeps small multipliers accurate relative to
+    themselves. SLICOT's MB03WD (through slycot) was the intended engine but returns wrong small
+    eigenvalues for products of more than a few factors with a wide spectrum (a known, open
+    defect: SLICOT-Reference issue #3); it is kept as ``method="slicot"`` for cross-checks on
+    short products only.
 
 Units: ``period`` and the times passed to ``a`` are in the same (arbitrary) time unit, seconds
 for the satellite; exponents are in 1/that unit.
@@ -55,7 +62,8 @@ METHODS = ("magnus4", "magnus6", "rk4", "ode")
 """Integrators of :func:`transition_factors`."""
 
 EIG_METHODS = ("auto", "product", "periodic_schur")
-"""Eigenvalue routes of :func:`floquet_multipliers` (:func:`periodic_eigvals` takes the last two)."""
+"""Eigenvalue routes of :func:`floquet_multipliers`; :func:`periodic_eigvals` takes the last two
+and the ``"slicot"`` cross-check."""
 
 START_STEPS = {"magnus4": 64, "magnus6": 32, "rk4": 128, "ode": 4}
 """First resolution (segments per period) of the adaptive refinement, per method."""
@@ -90,7 +98,9 @@ class FloquetResult:
     error_estimate : ndarray or float, shape (*batch,)
         ``max |μ_coarse - μ_fine|`` over eigenvalues matched by an optimal assignment, between
         the returned (fine) resolution and the one with half as many steps. For fourth-order
-        methods this over-estimates the error of the returned multipliers by about 15x.
+        methods this over-estimates the error of the returned multipliers by about 15x. It is
+        ``inf`` when multipliers overflow; convergence is then judged on ``log μ`` weighted by
+        ``|μ| / max(1, ρ)``, the same criterion without forming ``|μ|``.
     steps : int
         Resolution of the returned multipliers: segments per period (:func:`floquet_multipliers`)
         or Magnus sub-steps per sampling interval (:func:`lifted_multipliers`).
@@ -219,8 +229,8 @@ class _Sampler:
                 raise InputError(f"vectorized applies only to a callable {field}(t); {field} "
                                  f"is a constant array, drop the option", field="vectorized")
             self._fun = None
+            self._shape = None
             self._const = self._check(fun, None)
-            self._shape = self._const.shape
 
     @property
     def shape(self):
@@ -232,7 +242,7 @@ class _Sampler:
     def _where(self, t):
         return f"{self.field}(t)" if t is None else f"{self.field}(t) at t = {t!r}"
 
-    def _check(self, value, t, *, strict_shape=True):
+    def _check(self, value, t):
         where = self._where(t)
         arr = np.asarray(value)
         if arr.dtype.kind == "c":
@@ -244,12 +254,11 @@ class _Sampler:
         if arr.ndim < 2:
             raise InputError(f"expected {where} to return a matrix of shape (rows, cols) or "
                              f"(*batch, rows, cols), got shape {arr.shape}", field=self.field)
-        if strict_shape:
-            if self._shape is None:
-                self._shape = arr.shape
-            elif arr.shape != self._shape:
-                raise InputError(f"expected {where} to keep the shape {self._shape} it returned "
-                                 f"before, got {arr.shape}", field=self.field)
+        if self._shape is None:
+            self._shape = arr.shape
+        elif arr.shape != self._shape:
+            raise InputError(f"expected {where} to keep the shape {self._shape} it returned "
+                             f"before, got {arr.shape}", field=self.field)
         if not np.all(np.isfinite(arr)):
             raise InputError(f"expected {where} to be finite, got NaN or inf; check the model "
                              f"for divisions by zero or an unbounded coefficient",
@@ -516,6 +525,25 @@ def factor_product(factors):
 # Transition factors
 # ---------------------------------------------------------------------------------------------
 
+def _magnus_omega(amat, h, method):
+    """Magnus exponent of one segment from A at the Gauss nodes, amat (..., q, n, n)."""
+    if method == "magnus4":
+        a1, a2 = amat[..., 0, :, :], amat[..., 1, :, :]
+        return (0.5 * h) * (a1 + a2) + (math.sqrt(3.0) / 12.0 * h * h) * (a2 @ a1 - a1 @ a2)
+    # Sixth-order Magnus with three Gauss–Legendre nodes (Blanes, Casas, Oteo & Ros,
+    # "The Magnus expansion and some of its applications", Phys. Rep. 470, 2009).
+    a1, a2, a3 = amat[..., 0, :, :], amat[..., 1, :, :], amat[..., 2, :, :]
+    al1 = h * a2
+    al2 = (math.sqrt(15.0) * h / 3.0) * (a3 - a1)
+    al3 = (10.0 * h / 3.0) * (a3 - 2.0 * a2 + a1)
+    c1 = al1 @ al2 - al2 @ al1
+    x = 2.0 * al3 + c1
+    c2 = (-1.0 / 60.0) * (al1 @ x - x @ al1)
+    y = -20.0 * al1 - al3 + c1
+    z = al2 + c2
+    return al1 + al3 / 12.0 + (y @ z - z @ y) / 240.0
+
+
 def _factors(sampler, period, steps, method, ode_tol):
     """Per-segment transition matrices, shape ``(*batch, steps, n, n)``."""
     h = period / steps
@@ -523,24 +551,13 @@ def _factors(sampler, period, steps, method, ode_tol):
     if method in _GAUSS:
         c = _GAUSS[method]
         amat = sampler(((k[:, None] + c[None, :]) * h).reshape(-1))
-        amat = amat.reshape(amat.shape[:-3] + (steps, c.size) + amat.shape[-2:])
-        if method == "magnus4":
-            a1, a2 = amat[..., 0, :, :], amat[..., 1, :, :]
-            omega = (0.5 * h) * (a1 + a2) + (math.sqrt(3.0) / 12.0 * h * h) * (a2 @ a1 - a1 @ a2)
-        else:
-            # Sixth-order Magnus with three Gauss–Legendre nodes (Blanes, Casas, Oteo & Ros,
-            # "The Magnus expansion and some of its applications", Phys. Rep. 470, 2009).
-            a1, a2, a3 = amat[..., 0, :, :], amat[..., 1, :, :], amat[..., 2, :, :]
-            al1 = h * a2
-            al2 = (math.sqrt(15.0) * h / 3.0) * (a3 - a1)
-            al3 = (10.0 * h / 3.0) * (a3 - 2.0 * a2 + a1)
-            c1 = al1 @ al2 - al2 @ al1
-            x = 2.0 * al3 + c1
-            c2 = (-1.0 / 60.0) * (al1 @ x - x @ al1)
-            y = -20.0 * al1 - al3 + c1
-            z = al2 + c2
-            omega = al1 + al3 / 12.0 + (y @ z - z @ y) / 240.0
-        return _expm(omega)
+        lead, n = amat.shape[:-3], amat.shape[-1]
+        flat = amat.reshape((-1, c.size, n, n))               # (batch * steps, q, n, n)
+        out = np.empty((flat.shape[0], n, n))
+        chunk = max(1, _EXPM_CHUNK_ELEMENTS // (n * n))       # cache-sized: memory-bound work
+        for lo in range(0, flat.shape[0], chunk):
+            out[lo:lo + chunk] = _expm_stack(_magnus_omega(flat[lo:lo + chunk], h, method))
+        return out.reshape(lead + (steps, n, n))
     if method == "rk4":
         amat = sampler(np.arange(2 * steps + 1, dtype=float) * (0.5 * h))
         a0, am, a1 = amat[..., 0:-1:2, :, :], amat[..., 1::2, :, :], amat[..., 2::2, :, :]
@@ -656,8 +673,11 @@ def _sort_spectrum(mu, logmod, angle):
 
 def _finish(logmod, angle, mu_direct):
     """Multipliers from (log|μ|, arg μ), using the directly computed value where it is usable."""
-    with np.errstate(over="ignore", under="ignore"):
-        rebuilt = np.exp(logmod) * np.exp(1j * angle)
+    with np.errstate(over="ignore", under="ignore", invalid="ignore"):
+        mag = np.exp(logmod)
+        cos, sin = np.cos(angle), np.sin(angle)
+        # avoid inf * 0 = nan for real multipliers beyond the double range
+        rebuilt = (np.where(cos == 0, 0.0, mag * cos) + 1j * np.where(sin == 0, 0.0, mag * sin))
     good = np.isfinite(mu_direct) & (mu_direct != 0)
     return np.where(good, mu_direct, rebuilt)
 
@@ -671,7 +691,7 @@ def _spectrum_product(f):
         cond = np.where(sv[..., -1] > 0, sv[..., 0] / sv[..., -1], np.inf)
         logmod = logscale[..., None] + np.log(np.abs(lam))
     angle = np.angle(lam)
-    with np.errstate(over="ignore", under="ignore"):
+    with np.errstate(over="ignore", under="ignore", invalid="ignore"):
         direct = lam * np.exp(logscale)[..., None]
     mu = _finish(logmod, angle, direct)
     return mu, logmod, angle, cond
@@ -728,6 +748,7 @@ def _spectrum_periodic_schur(f):
     angle = np.empty((k_items, n))
     q0 = np.broadcast_to(np.eye(n), (k_items, n, n)).copy()
     active = np.arange(k_items)
+    unresolved = 0
     for sweep in range(_MAX_SWEEPS):
         fa = f[active]
         qa0 = q0[active]
@@ -747,11 +768,7 @@ def _spectrum_periodic_schur(f):
             blocks, ok = _clusters(cut[i], ell[i])
             if ok or last:
                 groups.setdefault(blocks, []).append(i)
-                if not ok:
-                    warnings.warn(f"periodic Schur iteration left a block of multipliers "
-                                  f"spanning more than a factor 1e6 after {_MAX_SWEEPS} sweeps; "
-                                  f"their smallest members may be inaccurate", RuntimeWarning,
-                                  stacklevel=4)
+                unresolved += not ok
         for blocks, members in groups.items():
             idx = np.array(members)
             out = active[idx]
@@ -768,7 +785,7 @@ def _spectrum_periodic_schur(f):
                 with np.errstate(divide="ignore"):
                     logmod[out, lo:hi] = scale[:, None] + np.log(np.abs(lam))
                 angle[out, lo:hi] = np.angle(lam)
-                with np.errstate(over="ignore", under="ignore"):
+                with np.errstate(over="ignore", under="ignore", invalid="ignore"):
                     mu[out, lo:hi] = lam * np.exp(scale)[:, None]
         done = np.zeros(len(active), dtype=bool)
         for members in groups.values():
@@ -777,7 +794,12 @@ def _spectrum_periodic_schur(f):
         active = active[~done]
         if active.size == 0:
             break
-    return mu, logmod, angle
+    if unresolved:
+        warnings.warn(f"periodic Schur iteration left, for {unresolved} item(s), a block of "
+                      f"multipliers spanning more than a factor 1e6 after {_MAX_SWEEPS} sweeps; "
+                      f"the smallest members of such a block may be inaccurate", RuntimeWarning,
+                      stacklevel=4)
+    return _finish(logmod, angle, mu), logmod, angle
 
 
 @functools.lru_cache(maxsize=32)
@@ -911,7 +933,8 @@ def _compare(coarse, fine):
             weight = np.exp(fine.logmod[i][col] - max(0.0, lmax))
             rel_err[i] = float(np.max(dlog * weight))
             with np.errstate(over="ignore"):
-                abs_err[i] = rel_err[i] * max(1.0, math.exp(min(lmax, 710.0)))
+                scale = max(1.0, float(np.exp(lmax)))
+            abs_err[i] = rel_err[i] * scale if rel_err[i] > 0 else 0.0
     return abs_err, rel_err
 
 
@@ -1072,8 +1095,8 @@ def floquet_exponents(a, period, *, steps=None, method="magnus4", eig="auto", rt
     Notes
     -----
     ``log|μ|`` never goes through ``μ`` itself: the periodic Schur route sums logarithms of the
-    diagonals of the triangular factors (2x2 blocks: half the sum of log |det|), the product route
-    renormalises partial products. The exponents are therefore valid far beyond the range of
+    diagonals of the triangular factors (coupled blocks: normalised block products), the product
+    route renormalises partial products. The exponents are therefore valid far beyond the range of
     double precision multipliers (``|log μ|`` up to ~1e300 in principle; in practice the
     per-segment factors must not overflow, i.e. ``|λ| T / steps`` below ~700). For spreads of
     ``log|μ|`` above ~18 (``cond > auto_cond``) ``eig="auto"`` switches to periodic Schur,
@@ -1096,8 +1119,12 @@ def floquet_exponents(a, period, *, steps=None, method="magnus4", eig="auto", rt
 def _lifted(a, b, gains, period, samples, method, vectorized):
     period = _check_period(period)
     method = _check_choice(method, METHODS, "method")
-    sa = _square_sampler(a, vectorized)
-    aug = _Augmented(sa, _Sampler(b, "b", vectorized))
+    _check_vectorized(vectorized)
+    if vectorized is not None and not (callable(a) or callable(b)):
+        raise InputError("vectorized applies only to callables; a and b are constant arrays, "
+                         "drop the option", field="vectorized")
+    sa = _square_sampler(a, vectorized if callable(a) else None)
+    aug = _Augmented(sa, _Sampler(b, "b", vectorized if callable(b) else None))
     n, m = aug.n, aug.m
     k = _real_finite_array(gains, "gains", "gains")
     if k.ndim < 2 or k.shape[-2:] != (m, n):
@@ -1156,9 +1183,10 @@ def lifted_monodromy(a, b, gains, period, *, samples=None, substeps=8, method="m
     substeps : int, optional
         Integration steps per sampling interval.
     method : {"magnus4", "magnus6", "rk4", "ode"}, optional
-        Integrator of the augmented system, see :func:`transition_factors`.
+        Integrator of the augmented system, see :func:`transition_factors` (``"ode"`` runs at
+        its default tolerance 1e-12).
     vectorized : bool or None, optional
-        Whether ``a`` and ``b`` accept arrays of times; None detects it.
+        Whether the callables among ``a`` and ``b`` accept arrays of times; None detects it.
 
     Returns
     -------
