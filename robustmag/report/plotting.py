@@ -1,0 +1,413 @@
+"""Figures of the reports (the only module of robustmag that imports matplotlib).
+
+Every function draws on a :class:`matplotlib.figure.Figure` with the Agg canvas (no pyplot, so no
+window ever opens and no global state is touched), saves it as PNG into memory and writes the
+file atomically; it returns the path written. Inputs are plain arrays (or simulation results), so
+the functions can be used from notebooks and studies as well as from the CLI.
+
+Conventions: time is in orbits, angles in degrees, dipoles in A m^2, torques in N m.
+"""
+
+from __future__ import annotations
+
+import io
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from .io import atomic_write_bytes
+
+AXES = ("roll", "pitch", "yaw")
+DPI = 110
+
+# Styles of the named multiplier groups of a robust certificate.
+_GROUP_STYLE = {
+    "nominal": dict(marker="o", s=46, facecolors="none", edgecolors="tab:blue", linewidths=1.6,
+                    zorder=5),
+    "vertices": dict(marker="s", s=14, color="tab:orange", alpha=0.75, zorder=3),
+    "samples": dict(marker=".", s=8, color="tab:gray", alpha=0.45, zorder=2),
+    "worst": dict(marker="x", s=60, color="tab:red", linewidths=2.0, zorder=6),
+}
+
+
+# --------------------------------------------------------------------------- helpers
+
+def _new_figure(width_in: float, height_in: float):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    fig = Figure(figsize=(width_in, height_in), layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _save(fig, path) -> Path:
+    """Render ``fig`` to PNG in memory and write it to ``path`` atomically."""
+    path = Path(path)
+    if path.suffix.lower() != ".png":
+        raise InputError(f"path: expected a .png file name, got {str(path)!r}", "path")
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=DPI)
+    return atomic_write_bytes(path, buf.getvalue())
+
+
+def _runs(runs) -> list[tuple[str, object]]:
+    """Normalise one result, a ``{label: result}`` mapping or ``[(label, result), ...]``."""
+    if isinstance(runs, Mapping):
+        items = list(runs.items())
+    elif isinstance(runs, Sequence) and not isinstance(runs, (str, bytes)):
+        items = []
+        for k, r in enumerate(runs):
+            if isinstance(r, tuple) and len(r) == 2 and isinstance(r[0], str):
+                items.append(r)
+            else:
+                items.append((getattr(r, "label", None) or f"run {k + 1}", r))
+    else:
+        items = [("", runs)]
+    if not items:
+        raise InputError("runs: expected at least one simulation result", "runs")
+    for label, r in items:
+        if not hasattr(r, "t_s") or not hasattr(r, "x"):
+            raise InputError(f"runs: {label or 'item'} is not a simulation result (needs t_s and x)",
+                             "runs")
+        if np.ndim(r.x) != 2:
+            raise InputError(f"runs: {label or 'item'} is a batched result; pass result.item(k)",
+                             "runs")
+    return items
+
+
+def _finite(a) -> np.ndarray:
+    a = np.asarray(a, dtype=float).ravel()
+    return a[np.isfinite(a)]
+
+
+# --------------------------------------------------------------------------- time histories
+
+def plot_attitude(runs, path, *, title: str | None = None, axes=AXES) -> Path:
+    """Roll, pitch and yaw [deg] against time [orbits], several runs overlaid.
+
+    Parameters
+    ----------
+    runs : SimulationResult, mapping label -> result, or sequence of results / (label, result)
+        Single (non-batched) simulation results.
+    path : str or Path
+        PNG file to write.
+    title : str, optional
+        Figure title.
+    axes : sequence of str
+        Which angles to draw (subset of ``("roll", "pitch", "yaw")``).
+
+    Returns
+    -------
+    Path
+        The file written.
+    """
+    items = _runs(runs)
+    bad = [a for a in axes if a not in AXES]
+    if bad or not axes:
+        raise InputError(f"axes: expected a non-empty subset of {AXES}, got {list(axes)}", "axes")
+    fig = _new_figure(7.5, 1.9 * len(axes) + 0.6)
+    ax_list = fig.subplots(len(axes), 1, sharex=True, squeeze=False)[:, 0]
+    for label, r in items:
+        t = np.asarray(r.t_s) / r.period_s
+        ang = np.rad2deg(np.asarray(r.x)[:, :3])
+        for ax, name in zip(ax_list, axes):
+            ax.plot(t, ang[:, AXES.index(name)], lw=1.1, label=label or None)
+    for ax, name in zip(ax_list, axes):
+        ax.set_ylabel(f"{name} [deg]")
+        ax.grid(True, alpha=0.3)
+        ax.axhline(0.0, color="k", lw=0.5)
+    ax_list[-1].set_xlabel("time [orbits]")
+    if any(label for label, _ in items):
+        ax_list[0].legend(fontsize="small", loc="upper right")
+    if title:
+        fig.suptitle(title)
+    return _save(fig, path)
+
+
+def plot_dipoles_torques(result, path, *, title: str | None = None, m_max_Am2=None) -> Path:
+    """Commanded dipole [A m^2], control torque and disturbance torque [N m] against time [orbits].
+
+    Parameters
+    ----------
+    result : SimulationResult
+        One (non-batched) run.
+    path : str or Path
+        PNG file to write.
+    m_max_Am2 : array_like (3,), optional
+        Magnetorquer limits, drawn as dashed lines when they are within twice the peak dipole.
+    """
+    (_, r), = _runs(result)
+    t = np.asarray(r.t_s) / r.period_s
+    m = np.asarray(r.dipole_Am2)
+    tc = np.asarray(r.control_torque_Nm)
+    td = np.asarray(r.disturbance_torque_Nm)
+    fig = _new_figure(7.5, 6.4)
+    ax_m, ax_t, ax_d = fig.subplots(3, 1, sharex=True)
+    for k in range(3):
+        ax_m.plot(t, m[:, k], lw=1.0, label=f"m_{'xyz'[k]}")
+        ax_t.plot(t, tc[:, k], lw=1.0, label=f"T_{'xyz'[k]}")
+        ax_d.plot(t, td[:, k], lw=1.0, label=f"T_d{'xyz'[k]}")
+    if m_max_Am2 is not None:
+        lim = float(np.max(np.asarray(m_max_Am2, dtype=float)))
+        peak = float(np.nanmax(np.abs(m))) if m.size else 0.0
+        if np.isfinite(peak) and lim <= 2 * peak:
+            for s in (-1, 1):
+                ax_m.axhline(s * lim, color="k", ls="--", lw=0.8)
+    ax_m.set_ylabel("dipole [A m²]")
+    ax_t.set_ylabel("control torque [N m]")
+    ax_d.set_ylabel("disturbance [N m]")
+    ax_d.set_xlabel("time [orbits]")
+    for ax in (ax_m, ax_t, ax_d):
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize="small", loc="best", ncol=3)
+    if title:
+        fig.suptitle(title)
+    return _save(fig, path)
+
+
+# --------------------------------------------------------------------------- certificates
+
+def plot_multipliers(groups: Mapping[str, object], path, *, title: str | None = None,
+                     zoom: bool = True) -> Path:
+    """Floquet characteristic multipliers in the complex plane with the unit circle.
+
+    Parameters
+    ----------
+    groups : mapping name -> array_like of complex
+        Multipliers per group, any shape (flattened). The names ``"nominal"``, ``"vertices"``,
+        ``"samples"`` and ``"worst"`` get fixed styles; others are drawn with default markers.
+        Non-finite values are dropped.
+    path : str or Path
+        PNG file to write.
+    zoom : bool
+        Add a second panel zoomed on the multipliers closest to the unit circle (the ones that
+        decide stability; most multipliers of a slow loop cluster near 1).
+    """
+    if not isinstance(groups, Mapping) or not groups:
+        raise InputError("groups: expected a non-empty mapping name -> multipliers", "groups")
+    data = {}
+    for name, mu in groups.items():
+        mu = np.asarray(mu, dtype=complex).ravel()
+        data[str(name)] = mu[np.isfinite(mu)]
+    fig = _new_figure(10.0 if zoom else 5.4, 5.0)
+    panels = fig.subplots(1, 2 if zoom else 1, squeeze=False)[0]
+    th = np.linspace(0, 2 * np.pi, 721)
+    all_mu = np.concatenate([v for v in data.values()]) if data else np.zeros(0)
+    for i, ax in enumerate(panels):
+        ax.plot(np.cos(th), np.sin(th), color="k", lw=0.8)
+        ax.axhline(0, color="k", lw=0.4)
+        ax.axvline(0, color="k", lw=0.4)
+        for name, mu in data.items():
+            if mu.size == 0:
+                continue
+            style = dict(_GROUP_STYLE.get(name, dict(marker="^", s=16)))
+            ax.scatter(mu.real, mu.imag, label=f"{name} ({mu.size})" if i == 0 else None, **style)
+        ax.set_aspect("equal")
+        ax.grid(True, alpha=0.3)
+        ax.set_xlabel("Re μ")
+        ax.set_ylabel("Im μ")
+    r_max = max(1.05, 1.05 * float(np.max(np.abs(all_mu)))) if all_mu.size else 1.05
+    panels[0].set_xlim(-r_max, r_max)
+    panels[0].set_ylim(-r_max, r_max)
+    panels[0].set_title("multipliers and the unit circle")
+    if zoom:
+        ax = panels[1]
+        if all_mu.size:
+            # the decile of largest moduli and the unit-circle point nearest to the worst one:
+            # the window shows the stability margin
+            mod = np.abs(all_mu)
+            near = all_mu[mod >= np.quantile(mod, 0.9)]
+            w = all_mu[int(np.argmax(mod))]
+            pts = np.concatenate([near, [w / abs(w) if abs(w) > 0 else 1.0]])
+            lo_x, hi_x = pts.real.min(), pts.real.max()
+            lo_y, hi_y = pts.imag.min(), pts.imag.max()
+            half = 0.55 * max(hi_x - lo_x, hi_y - lo_y, 2e-2)
+            cx, cy = (lo_x + hi_x) / 2, (lo_y + hi_y) / 2
+            ax.set_xlim(cx - half, cx + half)
+            ax.set_ylim(cy - half, cy + half)
+        ax.set_title("zoom on the largest multipliers")
+    panels[0].legend(fontsize="small", loc="lower left")
+    if title:
+        fig.suptitle(title)
+    return _save(fig, path)
+
+
+def plot_rho(groups: Mapping[str, object], path, *, margin: float | None = None,
+             title: str | None = None) -> Path:
+    """Spectral radius ρ = max |μ| per inertia (vertex, sample, ...), sorted, against rank.
+
+    Parameters
+    ----------
+    groups : mapping name -> array_like of float
+        ρ per candidate inertia of each group (e.g. ``{"vertices": rho_v, "samples": rho_s}``);
+        a scalar group (``"nominal"``, ``"worst"``) is drawn as a horizontal marker line.
+    margin : float, optional
+        Required stability margin: a dashed line at ``1 - margin`` (the solid line is ρ = 1).
+    """
+    if not isinstance(groups, Mapping) or not groups:
+        raise InputError("groups: expected a non-empty mapping name -> spectral radii", "groups")
+    if margin is not None and not (np.isfinite(margin) and 0 <= margin < 1):
+        raise InputError(f"margin: expected a number in [0, 1), got {margin!r}", "margin")
+    fig = _new_figure(7.5, 4.2)
+    ax = fig.subplots()
+    for name, rho in groups.items():
+        rho = np.asarray(rho, dtype=float)
+        if rho.ndim == 0:
+            if np.isfinite(rho):
+                style = _GROUP_STYLE.get(name, {})
+                ax.axhline(float(rho), lw=1.2, ls=":", color=style.get("color", style.get(
+                    "edgecolors", "tab:purple")), label=f"{name}: ρ = {float(rho):.6f}")
+            continue
+        r = np.sort(_finite(rho))[::-1]
+        if r.size == 0:
+            continue
+        x = (np.arange(r.size) + 0.5) / r.size
+        style = _GROUP_STYLE.get(name, dict(marker="."))
+        ax.plot(x, r, ls="-", lw=0.8, marker=style.get("marker", "."), ms=3,
+                color=style.get("color"), label=f"{name} ({r.size}), max {r[0]:.6f}")
+    ax.axhline(1.0, color="k", lw=1.2, label="ρ = 1 (stability limit)")
+    if margin:
+        ax.axhline(1.0 - margin, color="k", ls="--", lw=0.9, label=f"ρ = 1 − {margin:g} (margin)")
+    ax.set_xlabel("fraction of the group (sorted, worst first)")
+    ax.set_ylabel("spectral radius ρ = max |μ|")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize="small", loc="best")
+    if title:
+        fig.suptitle(title)
+    return _save(fig, path)
+
+
+# --------------------------------------------------------------------------- comparisons
+
+def plot_comparison(rows: Sequence[Mapping], metrics: Sequence[str], path, *,
+                    label_key: str = "design", title: str | None = None,
+                    log: Sequence[str] = ()) -> Path:
+    """Bar charts comparing designs (e.g. LQR vs LMI), one panel per metric.
+
+    Parameters
+    ----------
+    rows : sequence of mapping
+        One row per design, with ``label_key`` and a number (or a 3-vector, drawn as grouped bars
+        roll/pitch/yaw) for each metric.
+    metrics : sequence of str
+        Keys of the rows to draw.
+    log : sequence of str
+        Metrics drawn on a logarithmic axis.
+    """
+    if not rows or not metrics:
+        raise InputError("rows, metrics: expected at least one row and one metric", "rows")
+    missing = [m for m in metrics if any(m not in r for r in rows)]
+    if missing:
+        raise InputError(f"metrics: {missing} missing from some rows", "metrics")
+    labels = [str(r.get(label_key, f"design {k + 1}")) for k, r in enumerate(rows)]
+    n = len(metrics)
+    ncol = min(n, 3)
+    nrow = -(-n // ncol)
+    fig = _new_figure(3.6 * ncol, 3.2 * nrow)
+    panels = np.atleast_1d(fig.subplots(nrow, ncol, squeeze=False)).ravel()
+    x = np.arange(len(rows))
+    for ax, metric in zip(panels, metrics):
+        vals = [np.atleast_1d(np.asarray(r[metric], dtype=float)) for r in rows]
+        width_n = max(v.size for v in vals)
+        w = 0.8 / width_n
+        for j in range(width_n):
+            h = [v[j] if v.size > j else np.nan for v in vals]
+            h = [np.nan if not np.isfinite(v) else v for v in h]
+            lab = AXES[j] if width_n == 3 else None
+            ax.bar(x + (j - (width_n - 1) / 2) * w, h, width=w, label=lab)
+        ax.set_xticks(x, labels, rotation=20, ha="right", fontsize="small")
+        ax.set_title(metric, fontsize="medium")
+        ax.grid(True, axis="y", alpha=0.3)
+        if metric in log:
+            ax.set_yscale("log")
+        if width_n == 3:
+            ax.legend(fontsize="x-small")
+    for ax in panels[n:]:
+        ax.set_visible(False)
+    if title:
+        fig.suptitle(title)
+    return _save(fig, path)
+
+
+def plot_gamma_bar(q1, curves: Mapping[str, object], path, *, title: str | None = None,
+                   xlabel: str = "q1 (q2 = q3 = 1)") -> Path:
+    """Diagonal of the averaged projection Γ̄ against q1 for several variants.
+
+    Parameters
+    ----------
+    q1 : array_like (n,)
+        Abscissa (the weight q1, or any other swept quantity, see ``xlabel``).
+    curves : mapping variant -> array_like (n, 3)
+        Diagonal ``(Γ̄11, Γ̄22, Γ̄33)`` per abscissa value, e.g. ``{"corrected": ..., "seed": ...}``.
+    path : str or Path
+        PNG file to write.
+
+    Notes
+    -----
+    The band [0, 1] is shaded: the diagonal of an average of projections cannot leave it, which
+    the seed's (4.8) does (SPEC section 4).
+    """
+    q1 = np.asarray(q1, dtype=float).ravel()
+    if not isinstance(curves, Mapping) or not curves:
+        raise InputError("curves: expected a non-empty mapping variant -> (n, 3) diagonals", "curves")
+    fig = _new_figure(10.5, 3.6)
+    panels = fig.subplots(1, 3, sharex=True)
+    styles = ["-", "--", ":", "-."]
+    for v, (name, diag) in enumerate(curves.items()):
+        diag = np.asarray(diag, dtype=float)
+        if diag.shape != (q1.size, 3):
+            raise InputError(f"curves[{name!r}]: expected shape ({q1.size}, 3), got {diag.shape}",
+                             "curves")
+        for k, ax in enumerate(panels):
+            ax.plot(q1, diag[:, k], ls=styles[v % len(styles)], lw=1.5, label=name)
+    for k, ax in enumerate(panels):
+        ax.axhspan(0.0, 1.0, color="tab:green", alpha=0.08, lw=0)
+        ax.axhline(0.0, color="k", lw=0.5)
+        ax.axhline(1.0, color="k", lw=0.5)
+        ax.set_title(rf"$\bar{{\Gamma}}_{{{k + 1}{k + 1}}}$")
+        ax.set_xlabel(xlabel)
+        ax.grid(True, alpha=0.3)
+    panels[0].legend(fontsize="small")
+    if title:
+        fig.suptitle(title)
+    return _save(fig, path)
+
+
+def plot_histogram(values, path, *, bins: int = 30, xlabel: str = "", title: str | None = None,
+                   vlines: Mapping[str, float] | None = None) -> Path:
+    """Histogram of one sample (array) or several overlaid (mapping label -> array).
+
+    Parameters
+    ----------
+    values : array_like or mapping label -> array_like
+        Samples; non-finite values are dropped (and counted in the legend).
+    vlines : mapping label -> float, optional
+        Reference values drawn as vertical lines (e.g. the nominal value, a requirement).
+    """
+    if not isinstance(bins, (int, np.integer)) or isinstance(bins, bool) or bins < 1:
+        raise InputError(f"bins: expected a positive integer, got {bins!r}", "bins")
+    data = values if isinstance(values, Mapping) else {"": values}
+    fig = _new_figure(6.4, 3.8)
+    ax = fig.subplots()
+    finite_all = [_finite(v) for v in data.values()]
+    pooled = np.concatenate(finite_all) if finite_all else np.zeros(0)
+    edges = np.histogram_bin_edges(pooled, bins=bins) if pooled.size else bins
+    for (label, v), f in zip(data.items(), finite_all):
+        n_bad = np.asarray(v, dtype=float).size - f.size
+        lab = label + (f" ({n_bad} non-finite)" if n_bad else "")
+        ax.hist(f, bins=edges, alpha=0.6 if len(data) > 1 else 0.85, label=lab or None)
+    for label, x in (vlines or {}).items():
+        ax.axvline(float(x), color="k", ls="--", lw=1.0)
+        ax.annotate(label, (float(x), 1), xycoords=("data", "axes fraction"), rotation=90,
+                    va="top", ha="right", fontsize="small")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel("count")
+    ax.grid(True, alpha=0.3)
+    if any(label for label in data) or any(np.asarray(v, dtype=float).size > _finite(v).size
+                                           for v in data.values()):
+        ax.legend(fontsize="small")
+    if title:
+        fig.suptitle(title)
+    return _save(fig, path)

@@ -1,0 +1,403 @@
+"""The ``robustmag`` command line: driven in-process through ``main([...])`` (fast) and as a
+subprocess (``python -m robustmag.cli``) for the entry point, help and error paths."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import subprocess
+import sys
+import types
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import robustmag as rm
+from robustmag.cli import FeatureUnavailable, _certify_fn, _design_lmi_fn, main
+
+REPO_ROOT = Path(rm.__file__).resolve().parent.parent
+SUBCOMMAND_HELP = [["missions"], ["design"], ["design", "lqr"], ["design", "wood-chen"],
+                   ["design", "lmi"], ["certify"], ["simulate"], ["study"]]
+
+
+def _available(getter) -> bool:
+    try:
+        getter()
+    except FeatureUnavailable:
+        return False
+    return True
+
+
+HAVE_CERTIFY = _available(_certify_fn)
+HAVE_LMI = _available(_design_lmi_fn)
+
+
+def cli(capsys, *argv):
+    """Run main() in-process; returns (exit status, stdout, stderr)."""
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def cli_subprocess(*argv, cwd=None):
+    env = dict(os.environ, MPLBACKEND="Agg")
+    extra = [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p]
+    env["PYTHONPATH"] = os.pathsep.join([str(REPO_ROOT), *extra])
+    return subprocess.run([sys.executable, "-m", "robustmag.cli", *map(str, argv)], capture_output=True,
+                          text=True, env=env, cwd=cwd, timeout=120)
+
+
+def assert_one_line_error(err: str, pattern: str = ""):
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, f"expected one line on stderr, got:\n{err}"
+    assert lines[0].startswith("robustmag: error: "), lines[0]
+    assert "Traceback" not in err
+    if pattern:
+        assert re.search(pattern, lines[0], re.I), lines[0]
+
+
+@pytest.fixture(scope="module")
+def design_file(tmp_path_factory):
+    path = tmp_path_factory.mktemp("design") / "design.json"
+    assert main(["design", "lqr", "goce", "-o", str(path)]) == 0
+    return path
+
+
+@pytest.fixture(scope="module")
+def unstable_design_file(tmp_path_factory):
+    d = rm.design_lqr("goce")
+    data = d.to_dict()
+    data["K"] = (-np.asarray(d.K)).tolist()  # destabilising gain
+    data["info"] = {}
+    path = tmp_path_factory.mktemp("unstable") / "unstable.json"
+    path.write_text(json.dumps(data))
+    return path
+
+
+# --------------------------------------------------------------------------- entry point and help
+
+def test_module_entry_point_missions_json():
+    res = cli_subprocess("missions", "--json")
+    assert res.returncode == 0, res.stderr
+    rows = json.loads(res.stdout)
+    assert [r["name"] for r in rows] == rm.shipped_missions()
+    goce = next(r for r in rows if r["name"] == "goce")
+    assert goce["digest"] == rm.load_mission("goce").digest()
+    assert abs(goce["period_s"] - 5370.1) < 0.1
+
+
+def test_top_level_help(capsys):
+    code, out, _ = cli(capsys, "--help")
+    assert code == 0 and out.startswith("usage: robustmag")
+    for name in ("missions", "design", "certify", "simulate", "study"):
+        assert name in out
+
+
+def test_subprocess_bad_input_is_one_line_without_traceback(tmp_path):
+    res = cli_subprocess("design", "lqr", "no-such-mission", "-o", tmp_path / "d.json")
+    assert res.returncode == 2
+    assert_one_line_error(res.stderr, "no-such-mission.*shipped missions")
+    assert res.stdout == ""
+
+
+@pytest.mark.parametrize("argv", SUBCOMMAND_HELP, ids=lambda a: " ".join(a))
+def test_help_of_each_subcommand(capsys, argv):
+    code, out, err = cli(capsys, *argv, "--help")
+    assert code == 0
+    assert out.startswith("usage: robustmag " + " ".join(argv))
+    assert err == ""
+
+
+def test_version_and_no_command(capsys):
+    code, out, _ = cli(capsys, "--version")
+    assert code == 0 and rm.__version__ in out
+    code, _, err = cli(capsys)
+    assert code == 2 and "usage: robustmag" in err
+
+
+def test_missions_human(capsys):
+    code, out, _ = cli(capsys, "missions")
+    assert code == 0 and out.startswith("goce") and "5370.1 s" in out
+
+
+# --------------------------------------------------------------------------- design
+
+def test_design_lqr_writes_a_loadable_design(capsys, tmp_path):
+    out = tmp_path / "sub" / "design.json"
+    code, stdout, _ = cli(capsys, "design", "lqr", "goce", "-o", out)
+    assert code == 0 and str(out) in stdout
+    d = rm.Design.load(out)
+    ref = rm.design_lqr("goce")
+    assert d.kind == "lqr" and d.mission == "goce" and d.gamma_bar_variant == "corrected"
+    np.testing.assert_allclose(d.K, ref.K, rtol=1e-12)
+    np.testing.assert_array_equal(d.q, [13.0, 1.0, 1.0])
+
+
+def test_design_options_and_json_output(capsys, tmp_path):
+    out = tmp_path / "d7.json"
+    code, stdout, _ = cli(capsys, "design", "lqr", "goce", "--q1", "7", "--gamma-bar", "seed",
+                          "-o", out, "--json")
+    assert code == 0
+    doc = json.loads(stdout)
+    assert doc["path"] == str(out) and doc["design"]["gamma_bar_variant"] == "seed"
+    d = rm.Design.load(out)
+    np.testing.assert_array_equal(d.q, [7.0, 1.0, 1.0])
+    np.testing.assert_allclose(d.K, rm.design_lqr("goce", q=(7, 1, 1), gamma_bar="seed").K, rtol=1e-12)
+
+    code, _, _ = cli(capsys, "design", "lqr", "goce", "--q", "2", "1", "3", "-o", out)
+    assert code == 0 and rm.Design.load(out).q.tolist() == [2.0, 1.0, 3.0]
+
+    code, _, _ = cli(capsys, "design", "wood-chen", "goce", "--bandwidth", "3", "-o", out)
+    d = rm.Design.load(out)
+    assert code == 0 and d.kind == "wood-chen" and d.parameters["bandwidth"] == 3.0
+
+
+def test_design_lmi_unavailable_is_a_clear_error(capsys, tmp_path, monkeypatch):
+    monkeypatch.setattr(rm, "design_lmi", None, raising=False)
+    monkeypatch.setitem(sys.modules, "robustmag.design.lmi", None)  # import fails
+    code, _, err = cli(capsys, "design", "lmi", "goce", "-o", tmp_path / "l.json")
+    assert code == 2
+    assert_one_line_error(err, "LMI design is not available")
+
+
+@pytest.mark.skipif(not HAVE_LMI, reason="robustmag.design_lmi not importable yet")
+def test_design_lmi_nominal_vertex(capsys, tmp_path):
+    # one design inertia keeps the synthesis fast (the 33-inertia default takes minutes)
+    out = tmp_path / "lmi.json"
+    code, stdout, err = cli(capsys, "design", "lmi", "goce", "--vertices", "nominal", "--q1", "13",
+                            "--decay-rate", "0.05", "-o", out, "--json")
+    if code == 1:  # solver or re-verification failure: reported as a failed check, one line
+        assert_one_line_error(err)
+        return
+    assert code == 0, err
+    d = rm.Design.load(out)
+    assert d.kind == "lmi" and d.q.tolist() == [13.0, 1.0, 1.0]
+    assert d.parameters["vertices"] == "nominal"
+    assert json.loads(stdout)["design"]["kind"] == "lmi"
+
+
+@pytest.mark.skipif(not HAVE_LMI, reason="robustmag.design_lmi not importable yet")
+@pytest.mark.parametrize("argv, pattern", [
+    (["--objective", "bogus"], "objective"),
+    (["--param", "no_such_option=3"], "no_such_option"),
+    (["--param", "novalue"], "KEY=VALUE"),
+])
+def test_design_lmi_bad_options(capsys, tmp_path, argv, pattern):
+    code, out, err = cli(capsys, "design", "lmi", "goce", *argv, "-o", tmp_path / "l.json")
+    assert code == 2 and out == ""
+    assert_one_line_error(err, pattern)
+
+
+# --------------------------------------------------------------------------- simulate
+
+def test_simulate_writes_report_with_embedded_figures(capsys, tmp_path, design_file):
+    out = tmp_path / "sim"
+    code, stdout, _ = cli(capsys, "simulate", "goce", design_file, "--orbits", "2", "-o", out)
+    assert code == 0
+    assert f"report: {out / 'report.md'}" in stdout
+    for name in ("report.md", "report.html", "results.json", "attitude.png", "dipoles_torques.png"):
+        assert (out / name).is_file(), name
+    md = (out / "report.md").read_text()
+    assert "](attitude.png)" in md and "](dipoles_torques.png)" in md
+    html_text = (out / "report.html").read_text()
+    srcs = re.findall(r'<img[^>]*src="([^"]*)"', html_text)
+    assert len(srcs) == 2 and all(s.startswith("data:image/png;base64,") for s in srcs)
+    data = json.loads((out / "results.json").read_text())
+    summary = data["results"]["summary"]["linear"]
+    assert summary["inputs"]["orbits"] == 2.0
+    assert summary["inputs"]["residual_dipole_Am2"] == [2.0, 2.0, 2.0]  # the mission's default
+    assert data["provenance"]["mission"]["digest"] == rm.load_mission("goce").digest()
+    assert data["provenance"]["command"].startswith("robustmag simulate goce")
+
+
+def test_simulate_json_and_residual_dipole(capsys, tmp_path, design_file):
+    code, stdout, _ = cli(capsys, "simulate", "goce", design_file, "--orbits", "1",
+                          "--residual-dipole", "0", "0", "0", "-o", tmp_path / "s", "--json")
+    assert code == 0
+    doc = json.loads(stdout)
+    assert doc["model"] == "linear" and doc["diverged"] is False
+    assert doc["summary"]["inputs"]["residual_dipole_Am2"] == [0.0, 0.0, 0.0]
+    assert Path(doc["report"]["html"]).is_file()
+
+
+def test_simulate_diverging_design_exits_1(capsys, tmp_path, unstable_design_file):
+    code, stdout, _ = cli(capsys, "simulate", "goce", unstable_design_file, "--orbits", "2",
+                          "-o", tmp_path / "s")
+    assert code == 1 and "DIVERGED" in stdout and (tmp_path / "s" / "report.md").is_file()
+
+
+def test_simulate_nonlinear(capsys, tmp_path, design_file):
+    pytest.importorskip("robustmag.simulate.nonlinear")
+    # the numpy engine: numba would compile on first use (tens of seconds in a fresh checkout)
+    code, stdout, err = cli(capsys, "simulate", "goce", design_file, "--nonlinear", "--orbits", "0.25",
+                            "--engine", "numpy", "-o", tmp_path / "nl", "--json")
+    assert code == 0, err
+    doc = json.loads(stdout)
+    assert doc["model"] == "nonlinear" and doc["diverged"] is False
+    data = json.loads((tmp_path / "nl" / "results.json").read_text())
+    assert set(data["results"]["summary"]) == {"nonlinear", "linear"}  # linear overlaid
+    assert data["provenance"]["inputs"]["engine"] == "numpy"
+
+
+def test_simulate_monte_carlo(capsys, tmp_path, design_file):
+    pytest.importorskip("robustmag.simulate.montecarlo")
+    out = tmp_path / "mc"
+    code, stdout, err = cli(capsys, "simulate", "goce", design_file, "--orbits", "1",
+                            "--monte-carlo", "3", "--seed", "2", "-o", out, "--json")
+    assert code == 0, err
+    doc = json.loads(stdout)
+    n_vertices = 2 ** rm.load_mission("goce").spacecraft.inertia_box.n_params
+    assert doc["n_runs"] == 1 + n_vertices + 3 and doc["n_diverged"] == 0
+    for name in ("report.md", "report.html", "results.json", "steady_roll_histogram.png"):
+        assert (out / name).is_file(), name
+    data = json.loads((out / "results.json").read_text())
+    assert data["provenance"]["seeds"] == {"inertia_samples": 2}
+    assert data["results"]["monte_carlo"]["worst_label"] == doc["worst_label"]
+
+
+def test_simulate_nonlinear_unavailable_is_a_clear_error(capsys, tmp_path, design_file, monkeypatch):
+    monkeypatch.setitem(sys.modules, "robustmag.simulate.nonlinear", None)  # import fails
+    code, _, err = cli(capsys, "simulate", "goce", design_file, "--nonlinear", "--orbits", "0.25",
+                       "-o", tmp_path / "nl")
+    assert code == 2
+    assert_one_line_error(err, "nonlinear")
+    assert not (tmp_path / "nl").exists()
+
+
+# --------------------------------------------------------------------------- bad input -> exit 2
+
+def _bad_design_files(tmp: Path) -> dict[str, Path]:
+    files = {"not-json": "this is not json", "a-list": "[1, 2, 3]", "no-K": '{"q": [1, 1, 1]}',
+             "K-shape": '{"K": [[1, 2]], "q": [1, 1, 1]}', "K-text": '{"K": "abc", "q": [1, 1, 1]}',
+             "q-negative": json.dumps({"K": np.zeros((3, 6)).tolist(), "q": [1, -1, 1]}),
+             "unknown-field": json.dumps({"K": np.zeros((3, 6)).tolist(), "q": [1, 1, 1], "x": 1})}
+    out = {}
+    for name, text in files.items():
+        p = tmp / f"{name}.json"
+        p.write_text(text)
+        out[name] = p
+    return out
+
+
+BAD_ARGV = {
+    "nonexistent mission": (["design", "lqr", "no-such-mission", "-o", "{tmp}/d.json"], "no-such-mission"),
+    "negative q": (["design", "lqr", "goce", "--q", "1", "-1", "1", "-o", "{tmp}/d.json"], "--q"),
+    "q not a number": (["design", "lqr", "goce", "--q1", "abc", "-o", "{tmp}/d.json"], "--q1"),
+    "q and q1": (["design", "lqr", "goce", "--q1", "2", "--q", "1", "1", "1", "-o", "{tmp}/d.json"],
+                 "not allowed"),
+    "bad gamma-bar": (["design", "lqr", "goce", "--gamma-bar", "wrong", "-o", "{tmp}/d.json"],
+                      "gamma-bar"),
+    "bad damping": (["design", "wood-chen", "goce", "--damping", "2", "-o", "{tmp}/d.json"], "damping"),
+    "missing output": (["design", "lqr", "goce"], "output"),
+    "output is a folder": (["design", "lqr", "goce", "-o", "{tmp}"], "folder"),
+    "negative orbits": (["simulate", "goce", "{design}", "--orbits", "-2", "-o", "{tmp}/s"], "orbits"),
+    "zero orbits": (["simulate", "goce", "{design}", "--orbits", "0", "-o", "{tmp}/s"], "orbits"),
+    "nan residual dipole": (["simulate", "goce", "{design}", "--residual-dipole", "nan", "0", "0",
+                             "-o", "{tmp}/s"], "residual-dipole"),
+    "missing design file": (["simulate", "goce", "{tmp}/missing.json", "-o", "{tmp}/s"], "does not exist"),
+    "output folder is a file": (["simulate", "goce", "{design}", "-o", "{design}"], "not a folder"),
+    "invalid mission file": (["simulate", "{tmp}/bad.toml", "{design}", "-o", "{tmp}/s"], "inertia"),
+    "negative samples": (["certify", "goce", "{design}", "--samples", "-3", "-o", "{tmp}/c"], "samples"),
+    "unknown study": (["study", "nope", "-o", "{tmp}/st"], "invalid choice"),
+    "unknown command": (["frobnicate"], "invalid choice"),
+    "seed without monte carlo": (["simulate", "goce", "{design}", "--seed", "3", "-o", "{tmp}/s"],
+                                 "--monte-carlo"),
+    "engine without nonlinear": (["simulate", "goce", "{design}", "--engine", "numpy", "-o", "{tmp}/s"],
+                                 "--nonlinear"),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD_ARGV), ids=list(BAD_ARGV))
+def test_bad_input_exits_2_with_one_line(capsys, tmp_path, design_file, case):
+    bad_toml = Path(rm.__file__).parent.joinpath("missions", "goce.toml").read_text().replace(
+        "[0.0, 2690.0, 0.0]", "[0.0, -2690.0, 0.0]")
+    (tmp_path / "bad.toml").write_text(bad_toml)
+    argv, pattern = BAD_ARGV[case]
+    argv = [a.format(tmp=tmp_path, design=design_file) for a in argv]
+    code, out, err = cli(capsys, *argv)
+    assert code == 2
+    assert_one_line_error(err, pattern)
+    assert out == ""
+
+
+@pytest.mark.parametrize("kind", ["not-json", "a-list", "no-K", "K-shape", "K-text", "q-negative",
+                                  "unknown-field"])
+def test_malformed_design_file_exits_2(capsys, tmp_path, kind):
+    path = _bad_design_files(tmp_path)[kind]
+    code, out, err = cli(capsys, "simulate", "goce", path, "--orbits", "1", "-o", tmp_path / "s")
+    assert code == 2
+    assert_one_line_error(err)
+    assert not (tmp_path / "s").exists()
+
+
+def test_traceback_flag_reraises(tmp_path):
+    with pytest.raises(rm.MissionError):
+        main(["--traceback", "design", "lqr", "no-such-mission", "-o", str(tmp_path / "d.json")])
+
+
+# --------------------------------------------------------------------------- certify
+
+def test_certify_unavailable_is_a_clear_error(capsys, tmp_path, design_file, monkeypatch):
+    monkeypatch.setattr(rm, "certify", None, raising=False)
+    monkeypatch.setitem(sys.modules, "robustmag.certify.robust", None)  # import fails
+    code, _, err = cli(capsys, "certify", "goce", design_file, "-o", tmp_path / "c")
+    assert code == 2
+    assert_one_line_error(err, "certify is not available")
+
+
+@pytest.mark.skipif(not HAVE_CERTIFY, reason="robustmag.certify not importable yet")
+def test_certify_unstable_design_exits_1(capsys, tmp_path, unstable_design_file):
+    out = tmp_path / "c"
+    code, stdout, _ = cli(capsys, "certify", "goce", unstable_design_file, "--samples", "4",
+                          "-o", out, "--json")
+    assert code == 1
+    doc = json.loads(stdout)
+    assert doc["verdict"] == "unstable" and doc["stable"] is False
+    assert doc["worst_rho"] > 1
+    for name in ("report.md", "report.html", "results.json"):
+        assert (out / name).is_file()
+
+
+@pytest.mark.skipif(not HAVE_CERTIFY, reason="robustmag.certify not importable yet")
+def test_certify_report(capsys, tmp_path, design_file):
+    out = tmp_path / "c"
+    code, stdout, _ = cli(capsys, "certify", "goce", design_file, "--samples", "4", "--seed", "1",
+                          "-o", out)
+    assert code in (0, 1)  # the verdict is the certify module's business; the wiring is tested here
+    assert "certificate:" in stdout and f"report: {out / 'report.md'}" in stdout
+    md = (out / "report.md").read_text()
+    assert "## Proven vs sampled" in md and "## Verdict" in md
+    data = json.loads((out / "results.json").read_text())
+    assert data["results"]["verdict"] in ("stable", "unstable", "undecided")
+    assert data["provenance"]["seeds"] == {"samples": 1}
+    html_text = (out / "report.html").read_text()
+    assert all(s.startswith("data:image/png;base64,") for s in re.findall(r'src="([^"]*)"', html_text))
+
+
+# --------------------------------------------------------------------------- study (wiring)
+
+def test_study_calls_the_study_module(capsys, tmp_path, monkeypatch):
+    calls = {}
+
+    def run(out_dir, quick=False):
+        calls["args"] = (Path(out_dir), quick)
+        path = Path(out_dir) / "report.md"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text("# fake\n")
+        return path
+
+    monkeypatch.setitem(sys.modules, "robustmag.studies.lqr_vs_lmi",
+                        types.SimpleNamespace(run=run))
+    code, stdout, _ = cli(capsys, "study", "lqr-vs-lmi", "-o", tmp_path / "st", "--quick", "--json")
+    assert code == 0
+    assert calls["args"] == (tmp_path / "st", True)
+    assert json.loads(stdout)["report"] == str(tmp_path / "st" / "report.md")
+
+
+def test_study_not_available_is_a_clear_error(capsys, tmp_path, monkeypatch):
+    monkeypatch.setitem(sys.modules, "robustmag.studies.robustness", None)
+    code, _, err = cli(capsys, "study", "robustness", "-o", tmp_path / "st")
+    assert code == 2
+    assert_one_line_error(err, "not available")
