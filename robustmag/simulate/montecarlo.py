@@ -1,0 +1,332 @@
+"""Batched Monte Carlo over the inertia uncertainty box (seed fig. 5.11).
+
+The runs are the nominal (design) inertia, the 2^p vertices of the box and ``samples`` inertias
+drawn uniformly in the box; they are simulated in chunks, each chunk as one batched simulation
+(nonlinear or linear periodic loop), and only the per-run metrics, the nominal run and the worst
+run's histories are kept. Random samples alone miss the box's corners, hence the vertices
+(SPEC section 6).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import InputError
+from ..mission import load_mission
+from .result import SimulationResult
+
+MC_MODELS = ("nonlinear", "linear")
+#: How the worst run is chosen (a diverged run is always worse than any run that did not diverge).
+WORST_BY = ("steady_amplitude", "roll", "settling_orbits", "peak_dipole")
+#: Empirical quantiles of the summary; method "higher": the smallest run value with at least
+#: p % of the runs at or below it (defined even when some runs diverged, i.e. are +inf).
+SUMMARY_PERCENTILES = (50, 95, 99)
+DEFAULT_CHUNK = 128
+
+_METRICS = ("steady_amplitude_deg", "settling_orbits", "settling_orbits_axis", "peak_dipole_Am2",
+            "steady_dipole_Am2", "saturation_fraction", "diverged")
+
+
+@dataclass(frozen=True)
+class MonteCarloResult:
+    """Result of :func:`monte_carlo`.
+
+    Attributes
+    ----------
+    inertias_kgm2 : ndarray (n, 3, 3)
+        Inertia of every run [kg m^2], body axes, in run order.
+    labels : tuple of str
+        ``"nominal"``, ``"vertex k"`` or ``"sample k"`` for every run.
+    metrics : dict of ndarray
+        Per-run metrics (leading axis n): ``steady_amplitude_deg`` (n, 3) [deg] (roll, pitch,
+        yaw; max |angle| over the last 2 orbits), ``settling_orbits`` (n,) and
+        ``settling_orbits_axis`` (n, 3) [orbits], ``peak_dipole_Am2`` and ``steady_dipole_Am2``
+        (n, 3) [A m^2], ``saturation_fraction`` (n,), ``diverged`` (n,) bool. Definitions in
+        :mod:`robustmag.simulate.metrics`.
+    summary : dict
+        Over the box runs (vertices and samples, not the nominal, which need not lie in the box):
+        for every metric ``{"worst": ..., "p50": ..., "p95": ..., "p99": ...}`` (per axis for the
+        vector metrics); a diverged run counts as +inf; plus ``n_runs`` and ``n_diverged``.
+    worst_index : int
+        Index (into the run order) of the worst box run by ``worst_by``.
+    worst_by : str
+        Criterion of the worst run (see :data:`WORST_BY`).
+    nominal : SimulationResult or None
+        Histories of the nominal run.
+    worst : SimulationResult
+        Histories of the worst run.
+    seed : int
+        Seed of the inertia samples.
+    inputs : dict
+        Everything needed to reproduce the study.
+    runtime_s : float
+        Wall-clock time of the simulations [s].
+    """
+
+    inertias_kgm2: np.ndarray
+    labels: tuple
+    metrics: dict
+    summary: dict
+    worst_index: int
+    worst_by: str
+    nominal: SimulationResult | None
+    worst: SimulationResult
+    seed: int
+    inputs: dict = field(default_factory=dict)
+    runtime_s: float = 0.0
+
+    @property
+    def n_runs(self) -> int:
+        """Number of runs (nominal + vertices + samples)."""
+        return len(self.labels)
+
+    @property
+    def worst_label(self) -> str:
+        """Label of the worst run."""
+        return self.labels[self.worst_index]
+
+    @property
+    def box_mask(self) -> np.ndarray:
+        """Boolean mask of the box runs (vertices and samples)."""
+        return np.array([lab != "nominal" for lab in self.labels])
+
+    def table(self) -> list[dict]:
+        """One JSON-serialisable row per run: label, inertia and metrics (non-finite -> None)."""
+        rows = []
+        for k, lab in enumerate(self.labels):
+            row = {"index": k, "label": lab, "inertia_kgm2": _jsonable(self.inertias_kgm2[k])}
+            for name in _METRICS:
+                row[name] = _jsonable(self.metrics[name][k])
+            rows.append(row)
+        return rows
+
+    def to_dict(self, histories: bool = False) -> dict:
+        """JSON-serialisable form; non-finite numbers (diverged runs) become None.
+
+        Parameters
+        ----------
+        histories : bool
+            Also include the time histories (time [orbits], angles [deg], dipole [A m^2]) of the
+            nominal and the worst run.
+        """
+        def run(res):
+            if res is None:
+                return None
+            d = _jsonable(res.summary())
+            if histories:
+                d["t_orbits"] = _jsonable(res.t_orbits)
+                d["angles_deg"] = _jsonable(res.angles_deg)
+                d["dipole_Am2"] = _jsonable(res.dipole_Am2)
+            return d
+        return {"labels": list(self.labels), "inertias_kgm2": _jsonable(self.inertias_kgm2),
+                "metrics": {k: _jsonable(v) for k, v in self.metrics.items()},
+                "summary": _jsonable(self.summary), "worst_index": int(self.worst_index),
+                "worst_label": self.worst_label, "worst_by": self.worst_by, "seed": self.seed,
+                "nominal": run(self.nominal), "worst": run(self.worst),
+                "inputs": _jsonable(self.inputs), "runtime_s": float(self.runtime_s)}
+
+
+def _jsonable(obj):
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _jsonable(obj.tolist())
+    if isinstance(obj, (np.bool_, bool)):
+        return bool(obj)
+    if isinstance(obj, (np.integer, int)):
+        return int(obj)
+    if isinstance(obj, (np.floating, float)):
+        v = float(obj)
+        return v if math.isfinite(v) else None
+    return obj
+
+
+def _copy_item(res: SimulationResult, k: int) -> SimulationResult:
+    """Run k of a batched result with its own copies of the histories (frees the batch)."""
+    it = res.item(k)
+    return dataclasses.replace(
+        it, x=np.array(it.x), dipole_Am2=np.array(it.dipole_Am2),
+        control_torque_Nm=np.array(it.control_torque_Nm),
+        disturbance_torque_Nm=np.array(it.disturbance_torque_Nm),
+        steady_amplitude_deg=np.array(it.steady_amplitude_deg),
+        settling_orbits_axis=np.array(it.settling_orbits_axis),
+        peak_dipole_Am2=np.array(it.peak_dipole_Am2), steady_dipole_Am2=np.array(it.steady_dipole_Am2),
+        inertia_kgm2=None if it.inertia_kgm2 is None else np.array(it.inertia_kgm2))
+
+
+def _badness(metrics: dict, worst_by: str) -> np.ndarray:
+    if worst_by == "steady_amplitude":
+        v = np.max(metrics["steady_amplitude_deg"], axis=-1)
+    elif worst_by == "roll":
+        v = metrics["steady_amplitude_deg"][:, 0]
+    elif worst_by == "settling_orbits":
+        v = metrics["settling_orbits"]
+    else:
+        v = np.max(metrics["peak_dipole_Am2"], axis=-1)
+    v = np.where(np.isfinite(v), v, np.inf)
+    return np.where(metrics["diverged"], np.inf, v)
+
+
+def _summarise(metrics: dict, mask: np.ndarray) -> dict:
+    out = {"n_runs": int(mask.sum()), "n_diverged": int(np.sum(metrics["diverged"][mask]))}
+    div = metrics["diverged"][mask]
+    for name in _METRICS:
+        if name == "diverged":
+            continue
+        v = np.asarray(metrics[name][mask], dtype=float)
+        v = np.where(div.reshape(div.shape + (1,) * (v.ndim - 1)) | ~np.isfinite(v), np.inf, v)
+        entry = {"worst": np.max(v, axis=0)}
+        for p in SUMMARY_PERCENTILES:
+            entry[f"p{p}"] = np.percentile(v, p, axis=0, method="higher")
+        out[name] = {k: _jsonable(val) for k, val in entry.items()}
+    return out
+
+
+def monte_carlo(mission, design, samples: int = 500, orbits: float = 10.0, seed: int = 0, *,
+                model: str = "nonlinear", include_vertices: bool = True, include_nominal: bool = True,
+                residual_dipole_Am2=None, worst_by: str = "steady_amplitude", progress: bool = True,
+                chunk: int = DEFAULT_CHUNK, **options) -> MonteCarloResult:
+    """Monte Carlo of a design over the inertia uncertainty box (seed section 5.2.2, fig. 5.11).
+
+    Parameters
+    ----------
+    mission : Mission or str
+        Mission; its ``spacecraft.inertia_box`` is sampled.
+    design : Design
+        The controller (one gain for every inertia).
+    samples : int
+        Number of inertias drawn uniformly in the box (>= 0; the seed used 500).
+    orbits : float
+        Duration of every run [orbits].
+    seed : int
+        Seed of the samples (``InertiaBox.sample(samples, seed)``).
+    model : {"nonlinear", "linear"}
+        :func:`~robustmag.simulate.nonlinear.simulate_nonlinear` (rigid body, sampled saturating
+        controller) or :func:`~robustmag.simulate.linear.simulate_linear` (linear periodic loop).
+    include_vertices : bool
+        Also run the 2^p vertices of the box (labels ``"vertex k"``), which random samples miss.
+    include_nominal : bool
+        Also run the mission's nominal (design) inertia (label ``"nominal"``, run 0); it is
+        reported but left out of the summary and the worst-case search, since it need not lie
+        in the box (it does not for the seed's GOCE).
+    residual_dipole_Am2 : array_like (3,), optional
+        Residual dipole [A m^2], body axes; default the mission's
+        (``spacecraft.residual_dipole_Am2``, 2 A m^2 per axis for GOCE).
+    worst_by : {"steady_amplitude", "roll", "settling_orbits", "peak_dipole"}
+        Criterion of the worst run: max steady amplitude over the axes, steady roll amplitude,
+        settling time, or max peak dipole over the axes. Diverged runs are the worst.
+    progress : bool
+        Show a tqdm progress bar over the chunks (on stderr).
+    chunk : int
+        Runs per batched simulation (memory against vectorisation: a chunk of 128 runs at 10
+        orbits and 400 outputs per orbit needs about 0.2 GB).
+    **options
+        Passed to the simulator (``x0``, ``sample_time_s``, ``output_per_orbit``, ``engine``,
+        ``saturation`` ...); unknown options raise.
+
+    Returns
+    -------
+    MonteCarloResult
+    """
+    mission = load_mission(mission)
+    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 0:
+        raise InputError(f"samples: expected an integer >= 0, got {samples!r}", "samples")
+    if isinstance(orbits, bool) or not isinstance(orbits, (int, float, np.integer, np.floating)) \
+            or not np.isfinite(orbits) or orbits <= 0:
+        raise InputError(f"orbits: expected a positive number of orbits, got {orbits!r}", "orbits")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise InputError(f"seed: expected an integer >= 0, got {seed!r}", "seed")
+    if model not in MC_MODELS:
+        raise InputError(f"model: expected one of {MC_MODELS}, got {model!r}", "model")
+    if worst_by not in WORST_BY:
+        raise InputError(f"worst_by: expected one of {WORST_BY}, got {worst_by!r}", "worst_by")
+    for name, flag in (("include_vertices", include_vertices), ("include_nominal", include_nominal),
+                       ("progress", progress)):
+        if not isinstance(flag, (bool, np.bool_)):
+            raise InputError(f"{name}: expected True or False, got {flag!r}", name)
+    if isinstance(chunk, bool) or not isinstance(chunk, (int, np.integer)) or chunk < 1:
+        raise InputError(f"chunk: expected an integer >= 1, got {chunk!r}", "chunk")
+    reserved = {"inertia", "mission", "design"} & set(options)
+    if reserved:
+        raise InputError(f"{sorted(reserved)[0]}: set by monte_carlo itself, not an option",
+                         sorted(reserved)[0])
+    m0 = mission.spacecraft.residual_dipole_Am2 if residual_dipole_Am2 is None \
+        else residual_dipole_Am2
+    m0 = np.asarray(m0, dtype=float)
+    if m0.shape != (3,) or not np.all(np.isfinite(m0)):
+        raise InputError(f"residual_dipole_Am2: expected 3 finite numbers, got {residual_dipole_Am2!r}",
+                         "residual_dipole_Am2")
+
+    box = mission.spacecraft.inertia_box
+    parts, labels = [], []
+    if include_nominal:
+        parts.append(np.asarray(mission.spacecraft.inertia_kgm2, dtype=float)[None])
+        labels.append("nominal")
+    if include_vertices:
+        V = box.vertices()
+        parts.append(V)
+        labels += [f"vertex {k}" for k in range(len(V))]
+    if samples:
+        parts.append(box.sample(int(samples), int(seed)))
+        labels += [f"sample {k}" for k in range(int(samples))]
+    box_mask = np.array([lab != "nominal" for lab in labels], dtype=bool)
+    if not box_mask.any():
+        raise InputError("monte_carlo: no box runs (samples=0 and include_vertices=False); ask for "
+                         "samples or vertices", "samples")
+    J = np.concatenate(parts, axis=0)
+    n = J.shape[0]
+
+    if model == "nonlinear":
+        from .nonlinear import simulate_nonlinear as sim
+    else:
+        from .linear import simulate_linear as sim
+
+    from tqdm import tqdm
+
+    metrics = None
+    best = (-np.inf, -1, None)        # (badness, index, result) of the worst box run so far
+    nominal = None
+    t0 = time.perf_counter()
+    with tqdm(total=n, unit="run", desc=f"monte carlo ({model})", disable=not progress,
+              leave=False) as bar:
+        for lo in range(0, n, int(chunk)):
+            hi = min(n, lo + int(chunk))
+            res = sim(mission, design, orbits=float(orbits), residual_dipole_Am2=m0, inertia=J[lo:hi],
+                      **options)
+            if metrics is None:
+                metrics = {name: np.empty((n,) + np.shape(getattr(res, name))[1:],
+                                          dtype=bool if name == "diverged" else float)
+                           for name in _METRICS}
+            for name in _METRICS:
+                metrics[name][lo:hi] = getattr(res, name)
+            bad = _badness({k: v[lo:hi] for k, v in metrics.items()}, worst_by)
+            bad = np.where(box_mask[lo:hi], bad, -np.inf)
+            k = int(np.argmax(bad))
+            if box_mask[lo + k] and (best[2] is None or bad[k] > best[0]):
+                best = (bad[k], lo + k, _copy_item(res, k))
+            if include_nominal and lo == 0:
+                nominal = _copy_item(res, 0)
+            del res
+            bar.update(hi - lo)
+    runtime = time.perf_counter() - t0
+
+    inputs = {"model": model, "samples": int(samples), "seed": int(seed), "orbits": float(orbits),
+              "include_vertices": bool(include_vertices), "include_nominal": bool(include_nominal),
+              "residual_dipole_Am2": m0.tolist(), "worst_by": worst_by, "chunk": int(chunk),
+              "options": _jsonable({k: v for k, v in options.items()}),
+              "design": getattr(design, "label", "custom"), "K": np.asarray(design.K).tolist(),
+              "q": np.asarray(design.q).tolist(), "mission": mission.name,
+              "mission_digest": mission.digest(),
+              "inertia_box": {"center_kgm2": box.center_kgm2.tolist(),
+                              "halfwidth_kgm2": box.halfwidth_kgm2.tolist()}}
+    return MonteCarloResult(inertias_kgm2=J, labels=tuple(labels), metrics=metrics,
+                            summary=_summarise(metrics, box_mask), worst_index=best[1],
+                            worst_by=worst_by, nominal=nominal, worst=best[2], seed=int(seed),
+                            inputs=inputs, runtime_s=runtime)
