@@ -25,3 +25,13 @@ def test_thesis_study_quick(tmp_path):
     assert {r["q1"] for r in rows} == {1.0, 7.0, 13.0}
     # per variant: fig. 5.3, 5.4, 5.6, 5.7, 5.5, 5.8, 5.9/5.10 (q1 = 1 and 13), 5.11
     assert len(list((out / "figures").glob("fig5.*.png"))) == 18
+
+
+def test_robustness_study_quick(tmp_path):
+    from robustmag.studies.robustness import run
+    out = run(tmp_path / "rob", quick=True, progress=False)
+    md = (out / "report.md").read_text()
+    assert "Floquet certificates" in md and "Monte Carlo over the box" in md
+    res = json.loads((out / "results.json").read_text())["results"]
+    assert {r["model"] for r in res["monte_carlo"]} == {"nonlinear", "linear"}
+    assert all(r["verdict"] == "stable" for r in res["certificates"] if r["design"].startswith("LQR"))
