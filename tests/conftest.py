@@ -16,3 +16,9 @@ def goce():
 @pytest.fixture
 def rng():
     return np.random.default_rng(12345)
+
+
+@pytest.fixture(scope="session")
+def lqr(goce):
+    """The seed's final design (q1 = 13) on the corrected averaged model."""
+    return rm.design_lqr(goce, q=(13, 1, 1), gamma_bar="corrected")

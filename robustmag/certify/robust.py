@@ -251,26 +251,21 @@ def certify(mission, design, *, samples: int = 500, seed: int = 0, vertices: boo
     groups["nominal"] = {"inertias": nominal[:1], "rho": rho[:1], "error": err[:1], "multipliers": mu[:1]}
     groups["center"] = {"inertias": nominal[1:], "rho": rho[1:], "error": err[1:], "multipliers": mu[1:]}
     timings["nominal_s"] = time.perf_counter() - t0
-    cand_J, cand_u, cand_rho = [], [], []
+    cand_u, cand_rho = [], []
+    unit_points = {}
     if vertices and box.n_params:
+        unit_points["vertices"] = box.vertex_coordinates()
+    if samples and box.n_params:   # the same draws as InertiaBox.sample(samples, seed)
+        unit_points["samples"] = np.random.default_rng(seed).uniform(-1.0, 1.0,
+                                                                     size=(int(samples), box.n_params))
+    for name, U in unit_points.items():
         t0 = time.perf_counter()
-        U = box.vertex_coordinates()
-        V = box.from_unit(U)
-        r, e, m_, _ = evaluate(V)
-        groups["vertices"] = {"inertias": V, "rho": r, "error": e, "multipliers": m_}
+        J = box.from_unit(U)
+        r, e, m_, _ = evaluate(J)
+        groups[name] = {"inertias": J, "rho": r, "error": e, "multipliers": m_}
         cand_u.append(U)
         cand_rho.append(r)
-        timings["vertices_s"] = time.perf_counter() - t0
-    if samples and box.n_params:
-        t0 = time.perf_counter()
-        rng = np.random.default_rng(seed)
-        U = rng.uniform(-1.0, 1.0, size=(int(samples), box.n_params))
-        S = box.from_unit(U)
-        r, e, m_, _ = evaluate(S)
-        groups["samples"] = {"inertias": S, "rho": r, "error": e, "multipliers": m_}
-        cand_u.append(U)
-        cand_rho.append(r)
-        timings["samples_s"] = time.perf_counter() - t0
+        timings[f"{name}_s"] = time.perf_counter() - t0
     if search and cand_u:
         t0 = time.perf_counter()
         U = np.concatenate(cand_u)

@@ -13,14 +13,6 @@ from robustmag.simulate.montecarlo import MonteCarloResult, monte_carlo
 from robustmag.simulate.nonlinear import simulate_nonlinear
 
 
-@pytest.fixture(scope="module")
-def goce():
-    return rm.load_mission("goce")
-
-
-@pytest.fixture(scope="module")
-def lqr(goce):
-    return rm.design_lqr(goce, q=(13, 1, 1), gamma_bar="corrected")
 
 
 @pytest.fixture(scope="module")

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import importlib.util
 
 import numpy as np
 import pytest
@@ -23,19 +22,10 @@ from robustmag.simulate.nonlinear import (NonlinearPlant, dcm_from_quaternion,
                                           simulate_nonlinear, state_from_euler)
 
 
-HAVE_NUMBA = importlib.util.find_spec("numba") is not None
-ENGINES = ("numba", "numpy") if HAVE_NUMBA else ("numpy",)
-needs_numba = pytest.mark.skipif(not HAVE_NUMBA, reason="numba engine not installed")
+# numba is a declared dependency: both engines are always tested (no silent skip)
+ENGINES = ("numba", "numpy")
 
 
-@pytest.fixture(scope="module")
-def goce():
-    return rm.load_mission("goce")
-
-
-@pytest.fixture(scope="module")
-def lqr(goce):
-    return rm.design_lqr(goce, q=(13, 1, 1), gamma_bar="corrected")
 
 
 def _rng():
@@ -188,7 +178,6 @@ def test_noise_is_seeded_and_engine_independent(goce, lqr):
 
 # --------------------------------------------------------------------------- engines and batching
 
-@needs_numba
 def test_numba_and_numpy_engines_agree(goce, lqr):
     """The compiled kernel and the vectorised numpy scheme integrate the same equations with the
     same RK4 steps: they agree to rounding (aerodynamic torque and saturation on)."""

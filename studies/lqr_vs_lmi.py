@@ -1,0 +1,12 @@
+"""LQR against LMI designs for GOCE with the residual dipole, certified on the true periodic loop.
+
+    python studies/lqr_vs_lmi.py [-o reports/lqr_vs_lmi] [--quick]
+"""
+
+import sys
+
+from robustmag.studies import script_main
+from robustmag.studies.lqr_vs_lmi import run
+
+if __name__ == "__main__":
+    sys.exit(script_main(run, __doc__, "reports/lqr_vs_lmi", "small settings (16 samples, 4 orbits)"))
