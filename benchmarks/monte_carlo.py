@@ -1,6 +1,6 @@
 """Benchmark: batched nonlinear Monte Carlo against a naive per-sample solve_ivp loop.
 
-Prints one JSON object. The batched route is :func:`robustmag.simulate.montecarlo.monte_carlo`
+Prints one JSON object. The batched route is :func:`robustmag.simulation.montecarlo.monte_carlo`
 (nonlinear model, sampled controller at the mission's 1 s, RK4, every run of the batch at once).
 The naive route integrates ONE inertia at a time with ``scipy.integrate.solve_ivp`` (RK45) over
 each controller interval, the controller evaluated at the sample instants in a Python loop, from
@@ -30,9 +30,9 @@ from scipy.integrate import solve_ivp
 import robustmag as rm
 from robustmag.model.allocation import dipole_command, saturate, weighted_projection
 from robustmag.model.field import mission_field
-from robustmag.simulate.montecarlo import monte_carlo
-from robustmag.simulate.nonlinear import simulate_nonlinear, state_from_euler
-from robustmag.simulate.result import SimulationResult
+from robustmag.simulation.montecarlo import monte_carlo
+from robustmag.simulation.nonlinear import simulate_nonlinear, state_from_euler
+from robustmag.simulation.result import SimulationResult
 
 
 def _dcm(q):

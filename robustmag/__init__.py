@@ -13,7 +13,7 @@ from .model.allocation import dipole_command, projection, saturate, weighted_pro
 from .model.averaging import gamma_bar
 from .model.dynamics import linearize
 from .model.field import field_orbit
-from .simulate.api import simulate
+from .simulation.api import simulate
 
 __version__ = "0.1.0"
 
@@ -27,5 +27,8 @@ __all__ = [
 
 from .certify.floquet import floquet_exponents, floquet_multipliers  # noqa: E402
 from .certify.robust import Certificate, certify  # noqa: E402
+from .design.lmi import design_lmi, search_design  # noqa: E402
+from .simulation.montecarlo import MonteCarloResult, monte_carlo  # noqa: E402
 
-__all__ += ["Certificate", "certify", "floquet_exponents", "floquet_multipliers"]
+__all__ += ["Certificate", "MonteCarloResult", "certify", "design_lmi", "floquet_exponents",
+            "floquet_multipliers", "monte_carlo", "search_design"]

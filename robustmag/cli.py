@@ -445,7 +445,7 @@ def cmd_simulate(args) -> int:
 
     from .report import plotting
     from .report.render import Report
-    from .simulate.api import simulate
+    from .simulation.api import simulate
 
     mission = _load_mission(args.mission)
     design = _load_design(args.design, mission)
@@ -499,7 +499,7 @@ def cmd_simulate(args) -> int:
                                 "steady dipole [A m²]": float(r.steady_dipole_Am2[k])})
         rep.section("Metrics",
                     "Steady amplitude: max |angle| over the last 2 orbits; settling: last time the "
-                    "transient leaves its band (see `robustmag.simulate.metrics`); peak dipole: "
+                    "transient leaves its band (see `robustmag.simulation.metrics`); peak dipole: "
                     "max |m| over the run.")
         rep.table(metrics, caption="Per-axis metrics")
         diverged = {name: bool(r.diverged) for name, r in runs.items()}
@@ -539,7 +539,7 @@ def _monte_carlo(args, mission, design, folder, rd, model, opts) -> int:
     from .report import plotting
     from .report.render import Report
 
-    monte_carlo = _feature("Monte Carlo", [("robustmag.simulate.montecarlo", "monte_carlo")])
+    monte_carlo = _feature("Monte Carlo", [("robustmag.simulation.montecarlo", "monte_carlo")])
     seed = 0 if args.seed is None else args.seed
     t0 = time.perf_counter()
     mc = monte_carlo(mission, design, samples=args.monte_carlo, orbits=args.orbits, seed=seed,

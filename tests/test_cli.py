@@ -15,23 +15,11 @@ import numpy as np
 import pytest
 
 import robustmag as rm
-from robustmag.cli import FeatureUnavailable, _certify_fn, _design_lmi_fn, main
+from robustmag.cli import main
 
 REPO_ROOT = Path(rm.__file__).resolve().parent.parent
 SUBCOMMAND_HELP = [["missions"], ["design"], ["design", "lqr"], ["design", "wood-chen"],
                    ["design", "lmi"], ["certify"], ["simulate"], ["study"]]
-
-
-def _available(getter) -> bool:
-    try:
-        getter()
-    except FeatureUnavailable:
-        return False
-    return True
-
-
-HAVE_CERTIFY = _available(_certify_fn)
-HAVE_LMI = _available(_design_lmi_fn)
 
 
 def cli(capsys, *argv):
@@ -162,7 +150,6 @@ def test_design_lmi_unavailable_is_a_clear_error(capsys, tmp_path, monkeypatch):
     assert_one_line_error(err, "LMI design is not available")
 
 
-@pytest.mark.skipif(not HAVE_LMI, reason="robustmag.design_lmi not importable yet")
 def test_design_lmi_nominal_vertex(capsys, tmp_path):
     # one design inertia keeps the synthesis fast (the 33-inertia default takes minutes)
     out = tmp_path / "lmi.json"
@@ -178,7 +165,6 @@ def test_design_lmi_nominal_vertex(capsys, tmp_path):
     assert json.loads(stdout)["design"]["kind"] == "lmi"
 
 
-@pytest.mark.skipif(not HAVE_LMI, reason="robustmag.design_lmi not importable yet")
 @pytest.mark.parametrize("argv, pattern", [
     (["--objective", "bogus"], "objective"),
     (["--param", "no_such_option=3"], "no_such_option"),
@@ -229,7 +215,7 @@ def test_simulate_diverging_design_exits_1(capsys, tmp_path, unstable_design_fil
 
 
 def test_simulate_nonlinear(capsys, tmp_path, design_file):
-    pytest.importorskip("robustmag.simulate.nonlinear")
+    pytest.importorskip("robustmag.simulation.nonlinear")
     # the numpy engine: numba would compile on first use (tens of seconds in a fresh checkout)
     code, stdout, err = cli(capsys, "simulate", "goce", design_file, "--nonlinear", "--orbits", "0.25",
                             "--engine", "numpy", "-o", tmp_path / "nl", "--json")
@@ -242,7 +228,7 @@ def test_simulate_nonlinear(capsys, tmp_path, design_file):
 
 
 def test_simulate_monte_carlo(capsys, tmp_path, design_file):
-    pytest.importorskip("robustmag.simulate.montecarlo")
+    pytest.importorskip("robustmag.simulation.montecarlo")
     out = tmp_path / "mc"
     code, stdout, err = cli(capsys, "simulate", "goce", design_file, "--orbits", "1",
                             "--monte-carlo", "3", "--seed", "2", "-o", out, "--json")
@@ -258,7 +244,7 @@ def test_simulate_monte_carlo(capsys, tmp_path, design_file):
 
 
 def test_simulate_nonlinear_unavailable_is_a_clear_error(capsys, tmp_path, design_file, monkeypatch):
-    monkeypatch.setitem(sys.modules, "robustmag.simulate.nonlinear", None)  # import fails
+    monkeypatch.setitem(sys.modules, "robustmag.simulation.nonlinear", None)  # import fails
     code, _, err = cli(capsys, "simulate", "goce", design_file, "--nonlinear", "--orbits", "0.25",
                        "-o", tmp_path / "nl")
     assert code == 2
@@ -347,7 +333,6 @@ def test_certify_unavailable_is_a_clear_error(capsys, tmp_path, design_file, mon
     assert_one_line_error(err, "certify is not available")
 
 
-@pytest.mark.skipif(not HAVE_CERTIFY, reason="robustmag.certify not importable yet")
 def test_certify_unstable_design_exits_1(capsys, tmp_path, unstable_design_file):
     out = tmp_path / "c"
     code, stdout, _ = cli(capsys, "certify", "goce", unstable_design_file, "--samples", "4",
@@ -360,7 +345,6 @@ def test_certify_unstable_design_exits_1(capsys, tmp_path, unstable_design_file)
         assert (out / name).is_file()
 
 
-@pytest.mark.skipif(not HAVE_CERTIFY, reason="robustmag.certify not importable yet")
 def test_certify_report(capsys, tmp_path, design_file):
     out = tmp_path / "c"
     code, stdout, _ = cli(capsys, "certify", "goce", design_file, "--samples", "4", "--seed", "1",

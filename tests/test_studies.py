@@ -35,3 +35,19 @@ def test_robustness_study_quick(tmp_path):
     res = json.loads((out / "results.json").read_text())["results"]
     assert {r["model"] for r in res["monte_carlo"]} == {"nonlinear", "linear"}
     assert all(r["verdict"] == "stable" for r in res["certificates"] if r["design"].startswith("LQR"))
+
+
+def test_lqr_vs_lmi_study_quick(tmp_path):
+    from robustmag.studies.lqr_vs_lmi import run
+    out = run(tmp_path / "cmp", quick=True, progress=False)
+    rows = json.loads((out / "results.json").read_text())["results"]["comparison"]
+    names = [r["design"] for r in rows]
+    assert any(n.startswith("LQR") for n in names) and any(n.startswith("LMI") for n in names)
+    assert "Wood-Chen (q1=13)" in names
+    for r in rows:
+        if r["status"] == "ok":
+            assert r["certificate"] in ("stable", "unstable", "undecided")
+            if r["meets rho <= 0.9"]:      # meeting the goal needs a stable verdict and the margin
+                assert r["certificate"] == "stable" and r["worst rho (box)"] <= 0.9
+            if r["certificate"] != "stable":
+                assert not r["meets rho <= 0.9"]

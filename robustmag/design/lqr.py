@@ -214,7 +214,7 @@ def iterate_q1(mission, *, candidates=None, gamma_bar: str = "corrected", orbits
     history : list of dict
         One entry per iteration: designed q1, objective per candidate, chosen q1.
     """
-    from ..simulate.linear import simulate_linear  # lazy: simulate sits beside design
+    from ..simulation.linear import simulate_linear  # lazy: simulate sits beside design
 
     mission = load_mission(mission)
     if objective not in ("roll_yaw", "roll", "settling"):

@@ -19,8 +19,8 @@ from ..certify.robust import certify
 from ..design.lqr import design_lqr, design_wood_chen
 from ..errors import SolverFailure, VerificationError
 from ..mission import load_mission
-from ..simulate.linear import simulate_linear
-from ..simulate.montecarlo import monte_carlo
+from ..simulation.linear import simulate_linear
+from ..simulation.montecarlo import monte_carlo
 
 LMI_VARIANTS = {
     "LMI H-inf (recorded parameters)": {},

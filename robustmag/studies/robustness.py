@@ -21,7 +21,7 @@ import numpy as np
 from ..certify.robust import certify
 from ..design.lqr import design_lqr
 from ..mission import load_mission
-from ..simulate.montecarlo import monte_carlo
+from ..simulation.montecarlo import monte_carlo
 
 
 def designs_to_study(mission) -> dict:

@@ -26,7 +26,7 @@ import numpy as np
 from ..certify.robust import certify
 from ..design.lqr import design_lqr, iterate_q1
 from ..mission import load_mission
-from ..simulate.linear import simulate_linear
+from ..simulation.linear import simulate_linear
 
 VARIANTS = ("seed", "corrected")
 Q1_TABLE = (1.0, 7.0, 13.0)
@@ -145,7 +145,7 @@ def run(out_dir="reports/thesis", *, quick: bool = False, orbits: float = 10.0, 
         "`corrected` (SPEC section 4). Seed LQR weights W, R of section 5.2.2, q2 = q3 = 1, "
         f"x0 = 1 deg / 0.001 deg/s per axis, {inp['orbits']:g} orbits, residual dipole "
         f"{inp['residual_dipole_Am2']} A m^2. Steady amplitude = max |angle| over the last 2 orbits; "
-        "settling = last time the transient exceeds 5 % of the peak (see robustmag.simulate.metrics)."))
+        "settling = last time the transient exceeds 5 % of the peak (see robustmag.simulation.metrics)."))
     rep.section("Main table: q1 = 1, 7, 13 (gain designed and applied with the same q1)")
     cols = ["Gamma_bar", "q1", "steady roll [deg]", "steady pitch [deg]", "steady yaw [deg]",
             "settling [orbits]", "roll peak [deg] (no dist.)", "settling [orbits] (no dist.)",

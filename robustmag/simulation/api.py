@@ -20,7 +20,7 @@ def simulate(mission, design, orbits: float = 10.0, residual_dipole_Am2=None, mo
     residual_dipole_Am2 : array_like (3,), optional
         Residual dipole [A m^2]; default none.
     model : {"linear", "nonlinear"}
-        ``"linear"``: the linear periodic loop (:func:`~robustmag.simulate.linear.simulate_linear`);
+        ``"linear"``: the linear periodic loop (:func:`~robustmag.simulation.linear.simulate_linear`);
         ``"nonlinear"``: the quaternion rigid-body model with the sampled, saturating controller.
     **options
         Passed to the chosen simulator (``x0``, ``inertia``, ...).

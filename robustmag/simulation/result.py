@@ -34,7 +34,7 @@ class SimulationResult:
     steady_amplitude_deg : ndarray (..., 3)
         max |angle| over the last 2 orbits [deg] (roll, pitch, yaw).
     settling_orbits_axis : ndarray (..., 3)
-        Settling time per axis [orbits] (definition in :mod:`robustmag.simulate.metrics`).
+        Settling time per axis [orbits] (definition in :mod:`robustmag.simulation.metrics`).
     settling_orbits : ndarray (...) or float
         Max over the axes.
     peak_dipole_Am2, steady_dipole_Am2 : ndarray (..., 3)

@@ -9,8 +9,8 @@ import pytest
 
 import robustmag as rm
 from robustmag.errors import InputError
-from robustmag.simulate.montecarlo import MonteCarloResult, monte_carlo
-from robustmag.simulate.nonlinear import simulate_nonlinear
+from robustmag.simulation.montecarlo import MonteCarloResult, monte_carlo
+from robustmag.simulation.nonlinear import simulate_nonlinear
 
 
 

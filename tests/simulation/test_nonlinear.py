@@ -16,8 +16,8 @@ from robustmag.errors import InputError
 from robustmag.model.allocation import weighted_projection
 from robustmag.model.dynamics import dcm_orbit_to_body, euler_angle_rhs, linear_matrices
 from robustmag.model.field import mission_field
-from robustmag.simulate.linear import simulate_linear
-from robustmag.simulate.nonlinear import (NonlinearPlant, dcm_from_quaternion,
+from robustmag.simulation.linear import simulate_linear
+from robustmag.simulation.nonlinear import (NonlinearPlant, dcm_from_quaternion,
                                           euler_state_from_quaternion, quaternion_from_euler,
                                           simulate_nonlinear, state_from_euler)
 

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 import robustmag as rm
-from robustmag.simulate.linear import simulate_linear
-from robustmag.simulate.metrics import settling_orbits
+from robustmag.simulation.linear import simulate_linear
+from robustmag.simulation.metrics import settling_orbits
 
 
 @pytest.fixture(scope="module")

@@ -857,7 +857,7 @@ def simulate_nonlinear(mission, design, *, orbits: float = 10.0, residual_dipole
     Notes
     -----
     See the module docstring for the model. At small angles the loop reduces to the linear
-    periodic loop of :func:`~robustmag.simulate.linear.simulate_linear` (tested), including the
+    periodic loop of :func:`~robustmag.simulation.linear.simulate_linear` (tested), including the
     constant torque that products of inertia cause at the LORF attitude (SPEC section 2).
     """
     mission = load_mission(mission)

@@ -47,7 +47,7 @@ class MonteCarloResult:
         yaw; max |angle| over the last 2 orbits), ``settling_orbits`` (n,) and
         ``settling_orbits_axis`` (n, 3) [orbits], ``peak_dipole_Am2`` and ``steady_dipole_Am2``
         (n, 3) [A m^2], ``saturation_fraction`` (n,), ``diverged`` (n,) bool. Definitions in
-        :mod:`robustmag.simulate.metrics`.
+        :mod:`robustmag.simulation.metrics`.
     summary : dict
         Over the box runs (vertices and samples, not the nominal, which need not lie in the box):
         for every metric ``{"worst": ..., "p50": ..., "p95": ..., "p99": ...}`` (per axis for the
@@ -208,8 +208,8 @@ def monte_carlo(mission, design, samples: int = 500, orbits: float = 10.0, seed:
     seed : int
         Seed of the samples (``InertiaBox.sample(samples, seed)``).
     model : {"nonlinear", "linear"}
-        :func:`~robustmag.simulate.nonlinear.simulate_nonlinear` (rigid body, sampled saturating
-        controller) or :func:`~robustmag.simulate.linear.simulate_linear` (linear periodic loop).
+        :func:`~robustmag.simulation.nonlinear.simulate_nonlinear` (rigid body, sampled saturating
+        controller) or :func:`~robustmag.simulation.linear.simulate_linear` (linear periodic loop).
     include_vertices : bool
         Also run the 2^p vertices of the box (labels ``"vertex k"``), which random samples miss.
     include_nominal : bool
