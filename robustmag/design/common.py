@@ -130,3 +130,20 @@ def _jsonable(obj: Any):
     if isinstance(obj, (list, tuple)):
         return [_jsonable(v) for v in obj]
     return obj
+
+
+def weight_matrix(w, n: int, name: str, positive: bool) -> np.ndarray:
+    """Validate a weight: ``n`` diagonal entries or an (n, n) symmetric matrix, PSD (or PD)."""
+    w = np.asarray(w, dtype=float)
+    if w.shape == (n,):
+        w = np.diag(w)
+    if w.shape != (n, n) or not np.all(np.isfinite(w)):
+        raise InputError(f"{name}: expected {n} diagonal weights or an ({n}, {n}) matrix, got shape "
+                         f"{w.shape}", name)
+    if not np.allclose(w, w.T):
+        raise InputError(f"{name}: expected a symmetric weight matrix", name)
+    ev = np.linalg.eigvalsh(w)
+    if (positive and ev.min() <= 0) or (not positive and ev.min() < -1e-14 * max(1, ev.max())):
+        kind = "positive definite" if positive else "positive semidefinite"
+        raise InputError(f"{name}: expected a {kind} weight, got eigenvalues {ev.tolist()}", name)
+    return w

@@ -59,7 +59,7 @@ from ..model.allocation import weighted_projection
 from ..model.averaging import GAMMA_BAR_VARIANTS, gamma_bar as _gamma_bar
 from ..model.dynamics import linear_matrices, linearize
 from ..model.field import mission_field
-from .common import Design
+from .common import Design, weight_matrix as _weight
 
 OBJECTIVES = ("hinf", "h2", "lq")
 """Performance objectives of :func:`design_lmi`."""
@@ -177,22 +177,6 @@ def _vector(value, n, name, *, positive=False, nonnegative=False):
     if nonnegative and np.any(arr < 0):
         raise InputError(f"{name}: expected {n} non-negative numbers, got {arr.tolist()}", name)
     return arr
-
-
-def _weight(w, n, name, positive):
-    w = np.array(w, dtype=float)
-    if w.shape == (n,):
-        w = np.diag(w)
-    if w.shape != (n, n) or not np.all(np.isfinite(w)):
-        raise InputError(f"{name}: expected {n} diagonal weights or an ({n}, {n}) matrix, got shape "
-                         f"{w.shape}", name)
-    if not np.allclose(w, w.T):
-        raise InputError(f"{name}: expected a symmetric weight matrix", name)
-    ev = np.linalg.eigvalsh(w)
-    if (positive and ev.min() <= 0) or (not positive and ev.min() < -1e-14 * max(1.0, ev.max())):
-        kind = "positive definite" if positive else "positive semidefinite"
-        raise InputError(f"{name}: expected a {kind} weight, got eigenvalues {ev.tolist()}", name)
-    return w
 
 
 def _sqrtm_psd(w):

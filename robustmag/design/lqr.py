@@ -13,25 +13,9 @@ from ..errors import InputError, SolverFailure
 from ..mission import Mission, check_inertia, check_weights, load_mission
 from ..model.averaging import GAMMA_BAR_VARIANTS, gamma_bar as _gamma_bar
 from ..model.dynamics import linear_matrices
-from .common import Design
+from .common import Design, weight_matrix as _weights_matrix
 
 LQR_BACKENDS = ("scipy", "control")
-
-
-def _weights_matrix(w, n: int, name: str, positive: bool) -> np.ndarray:
-    w = np.asarray(w, dtype=float)
-    if w.shape == (n,):
-        w = np.diag(w)
-    if w.shape != (n, n) or not np.all(np.isfinite(w)):
-        raise InputError(f"{name}: expected {n} diagonal weights or an ({n}, {n}) matrix, got shape "
-                         f"{w.shape}", name)
-    if not np.allclose(w, w.T):
-        raise InputError(f"{name}: expected a symmetric weight matrix", name)
-    ev = np.linalg.eigvalsh(w)
-    if (positive and ev.min() <= 0) or (not positive and ev.min() < -1e-14 * max(1, ev.max())):
-        kind = "positive definite" if positive else "positive semidefinite"
-        raise InputError(f"{name}: expected a {kind} weight, got eigenvalues {ev.tolist()}", name)
-    return w
 
 
 def averaged_model(mission: Mission, q, gamma_bar: str = "corrected", inertia=None):
