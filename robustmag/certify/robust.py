@@ -202,6 +202,8 @@ def certify(mission, design, *, samples: int = 500, seed: int = 0, vertices: boo
         A stable verdict needs ``error <= error_ratio * (1 - rho)`` at every evaluated inertia.
     method : str
         Integrator of the transition factors (see :mod:`robustmag.certify.floquet`).
+    progress : bool
+        Show a tqdm progress bar (on stderr) over the stages of the check.
 
     Returns
     -------
@@ -244,6 +246,11 @@ def certify(mission, design, *, samples: int = 500, seed: int = 0, vertices: boo
         return (np.atleast_1d(info.spectral_radius), np.atleast_1d(info.error_estimate),
                 np.atleast_2d(info.multipliers), info)
 
+    from tqdm.auto import tqdm
+
+    stages = ["nominal"] + (["vertices"] if vertices and box.n_params else []) \
+        + (["samples"] if samples and box.n_params else []) + (["search"] if search and box.n_params else [])
+    bar = tqdm(total=len(stages), desc="certify", unit="stage", disable=not progress, leave=False)
     groups = {}
     t0 = time.perf_counter()
     nominal = np.stack([mission.spacecraft.inertia_kgm2, box.center_kgm2])
@@ -251,6 +258,7 @@ def certify(mission, design, *, samples: int = 500, seed: int = 0, vertices: boo
     groups["nominal"] = {"inertias": nominal[:1], "rho": rho[:1], "error": err[:1], "multipliers": mu[:1]}
     groups["center"] = {"inertias": nominal[1:], "rho": rho[1:], "error": err[1:], "multipliers": mu[1:]}
     timings["nominal_s"] = time.perf_counter() - t0
+    bar.update()
     cand_u, cand_rho = [], []
     unit_points = {}
     if vertices and box.n_params:
@@ -266,6 +274,7 @@ def certify(mission, design, *, samples: int = 500, seed: int = 0, vertices: boo
         cand_u.append(U)
         cand_rho.append(r)
         timings[f"{name}_s"] = time.perf_counter() - t0
+        bar.update()
     if search and cand_u:
         t0 = time.perf_counter()
         U = np.concatenate(cand_u)
@@ -277,6 +286,8 @@ def certify(mission, design, *, samples: int = 500, seed: int = 0, vertices: boo
         groups["search"] = {"inertias": box.from_unit(u_best), "rho": r_best, "error": e_best,
                             "multipliers": mu_best, "unit_coordinates": u_best, "evaluations": n_eval}
         timings["search_s"] = time.perf_counter() - t0
+        bar.update()
+    bar.close()
     all_rho = np.concatenate([np.asarray(g["rho"]) for g in groups.values()])
     all_err = np.concatenate([np.asarray(g["error"]) for g in groups.values()])
     verdict = _verdict(all_rho, all_err, error_ratio)

@@ -111,7 +111,7 @@ def compute(mission="goce", *, orbits: float = 10.0, samples: int = 500, seed: i
             int(np.argmax(r0))].tolist()
         # Floquet certificates of the true periodic loop (issue 3)
         for q1, d in designs.items():
-            c = certify(mission, d, samples=samples, seed=seed)
+            c = certify(mission, d, samples=samples, seed=seed, progress=progress)
             out["certificates"][(variant, q1)] = c
     out["inputs"] = {"mission": mission.name, "mission_digest": mission.digest(), "orbits": orbits,
                      "samples": samples, "seed": seed, "residual_dipole_Am2": dist.tolist(),
