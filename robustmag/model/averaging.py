@@ -17,6 +17,7 @@ from scipy.integrate import quad_vec
 
 from ..errors import InputError
 from .allocation import _as_weights, weighted_projection
+from .field import field_orbit
 
 GAMMA_BAR_VARIANTS = ("corrected", "quadrature", "seed")
 
@@ -86,17 +87,17 @@ def gamma_bar_seed(q) -> np.ndarray:
 
 def gamma_bar_quadrature(q, xi_deg: float, eta_deg: float = 0.0, *, epsabs: float = 1e-13,
                          epsrel: float = 1e-12) -> np.ndarray:
-    """Gamma_bar by adaptive quadrature (scipy ``quad_vec``) of Gamma(q, b(theta)) over one orbit.
+    """Gamma_bar by adaptive quadrature (scipy ``quad_vec``) of Gamma(q, b(t)) over one orbit.
 
-    The integrand depends on time only through the orbit angle ``theta = w0 t - eta``, so the
-    average is taken over ``theta`` in [0, 2 pi].
+    The field (2.14) is evaluated with its node offset ``eta_deg`` over one orbit in the orbit
+    angle ``w0 t`` in [0, 2 pi] (the average does not depend on w0 nor, over a whole orbit, on eta;
+    a test checks the latter).
     """
     q = _as_weights(q)
-    xi = np.deg2rad(float(xi_deg))
+    eta = float(eta_deg)
 
-    def integrand(theta):
-        b = np.array([np.sin(xi) * np.cos(theta), -np.cos(xi), 2 * np.sin(xi) * np.sin(theta)])
-        return weighted_projection(q, b)
+    def integrand(w0t):
+        return weighted_projection(q, field_orbit(w0t, 1.0, 1.0, xi_deg, eta))
 
     val, _err = quad_vec(integrand, 0.0, 2 * np.pi, epsabs=epsabs, epsrel=epsrel, limit=400)
     return val / (2 * np.pi)
