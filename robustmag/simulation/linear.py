@@ -11,6 +11,8 @@ integration advances every inertia at once; ``method="ode"`` integrates one iner
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+
 import numpy as np
 from scipy.integrate import solve_ivp
 
@@ -167,6 +169,29 @@ def simulate_linear(mission, design, *, orbits: float = 10.0, residual_dipole_Am
 _MAX_MAP_BYTES = 150e6
 
 
+def _rk4_maps(mission, design, A, B, tb, m0, h, n_per):
+    """RK4 steps of one orbit as affine maps of ``z = [x; 1]``: (b, n_per, 7, 7)."""
+    t = np.arange(n_per) * h
+    maps = []
+    for tt in (t, t + h / 2, t + h):
+        b = mission_field(mission, tt)                              # (N, 3)
+        G = weighted_projection(design.q, b)                        # (N, 3, 3)
+        GK = G @ design.K                                           # (N, 3, 6)
+        Acl = A[:, None] - np.einsum("bij,njk->bnik", B, GK)        # (b, N, 6, 6)
+        f = np.einsum("bij,bnj->bni", B, np.cross(m0, b)[None] + tb[:, None])
+        Z = np.zeros(Acl.shape[:2] + (7, 7))
+        Z[..., :6, :6] = Acl
+        Z[..., :6, 6] = f
+        maps.append(Z)
+    Z0, Zh, Z1 = maps
+    eye = np.eye(7)
+    K1 = Z0
+    K2 = Zh @ (eye + h / 2 * K1)
+    K3 = Zh @ (eye + h / 2 * K2)
+    K4 = Z1 @ (eye + h * K3)
+    return eye + h / 6 * (K1 + 2 * K2 + 2 * K3 + K4)
+
+
 def _rk4_affine(mission, design, A, B, tb, m0, X, h, n_per, n_steps, every):
     """RK4 of the linear periodic loop as precomputed affine one-step maps over one orbit.
 
@@ -175,29 +200,11 @@ def _rk4_affine(mission, design, A, B, tb, m0, X, h, n_per, n_steps, every):
     (vectorised) and then applied cyclically. Identical to stepping RK4 on the state.
     """
     nb = A.shape[0]
-    t = np.arange(n_per) * h
     out = []
     chunk = max(1, int(_MAX_MAP_BYTES // (n_per * 49 * 8 * 3)))
     for lo in range(0, nb, chunk):
         sl = slice(lo, min(nb, lo + chunk))
-        maps = []
-        for tt in (t, t + h / 2, t + h):
-            b = mission_field(mission, tt)                              # (N, 3)
-            G = weighted_projection(design.q, b)                        # (N, 3, 3)
-            GK = G @ design.K                                           # (N, 3, 6)
-            Acl = A[sl, None] - np.einsum("bij,njk->bnik", B[sl], GK)   # (b, N, 6, 6)
-            f = np.einsum("bij,bnj->bni", B[sl], np.cross(m0, b)[None] + tb[sl, None])
-            Z = np.zeros(Acl.shape[:2] + (7, 7))
-            Z[..., :6, :6] = Acl
-            Z[..., :6, 6] = f
-            maps.append(Z)
-        Z0, Zh, Z1 = maps
-        eye = np.eye(7)
-        K1 = Z0
-        K2 = Zh @ (eye + h / 2 * K1)
-        K3 = Zh @ (eye + h / 2 * K2)
-        K4 = Z1 @ (eye + h * K3)
-        M = eye + h / 6 * (K1 + 2 * K2 + 2 * K3 + K4)                  # (b, N, 7, 7)
+        M = _rk4_maps(mission, design, A[sl], B[sl], tb[sl], m0, h, n_per)
         z = np.concatenate([X[sl], np.ones((X[sl].shape[0], 1))], axis=1)
         n_out = n_steps // every + 1
         zs = np.empty((n_out, z.shape[0], 6))
@@ -212,3 +219,124 @@ def _rk4_affine(mission, design, A, B, tb, m0, X, h, n_per, n_steps, every):
                     k_out += 1
         out.append(np.moveaxis(zs, 0, 1))
     return np.concatenate(out, axis=0)
+
+
+@dataclass(frozen=True)
+class SteadyState:
+    """The periodic steady state of the linear loop under constant disturbances.
+
+    Attributes
+    ----------
+    t_s : ndarray (N + 1,)
+        Times of one orbit [s].
+    x : ndarray (..., N + 1, 6)
+        The T-periodic solution ``x*(t)`` (``x*(T) = x*(0)``); NaN where no steady state exists.
+    amplitude_deg : ndarray (..., 3)
+        ``max |angle|`` over the orbit [deg] (roll, pitch, yaw): what
+        :attr:`SimulationResult.steady_amplitude_deg` tends to for long runs.
+    dipole_Am2 : ndarray (..., N + 1, 3)
+        Commanded dipole along ``x*``.
+    peak_dipole_Am2 : ndarray (..., 3)
+        ``max |m|`` per axis over the orbit.
+    rho : ndarray (...)
+        Spectral radius of the RK4 one-orbit map (an estimate of the Floquet radius; use
+        :func:`robustmag.certify` for a certificate).
+    stable : ndarray (...) of bool
+        ``rho < 1`` (a periodic steady state exists and attracts).
+    inputs : dict
+    """
+
+    t_s: np.ndarray
+    x: np.ndarray
+    amplitude_deg: np.ndarray
+    dipole_Am2: np.ndarray
+    peak_dipole_Am2: np.ndarray
+    rho: np.ndarray
+    stable: np.ndarray
+    inputs: dict = field(default_factory=dict)
+
+
+def steady_state(mission, design, *, residual_dipole_Am2=None, inertia=None,
+                 steps_per_orbit: int = 1000, bias: bool = True) -> SteadyState:
+    """Periodic steady state of the linear true loop, directly (no transient to wait for).
+
+    The RK4 maps of one orbit (the ones :func:`simulate_linear` steps with) compose into the
+    affine monodromy ``x(T) = Phi x(0) + c``; the periodic solution starts at
+    ``x*(0) = (I - Phi)^-1 c`` and is propagated over one orbit. Batched over inertias.
+
+    Parameters
+    ----------
+    mission : Mission or str
+    design : Design
+    residual_dipole_Am2 : array_like (3,), optional
+        Residual dipole [A m^2]; default the mission's (``spacecraft.residual_dipole_Am2``).
+    inertia : array_like (3, 3) or (n, 3, 3), optional
+        Default the design inertia of the mission.
+    steps_per_orbit : int
+        RK4 steps per orbit (>= 10).
+    bias : bool
+        Include the products-of-inertia torque.
+    """
+    mission = load_mission(mission)
+    if isinstance(steps_per_orbit, bool) or not isinstance(steps_per_orbit, (int, np.integer)) \
+            or steps_per_orbit < 10:
+        raise InputError(f"steps_per_orbit: expected an integer >= 10, got {steps_per_orbit!r}",
+                         "steps_per_orbit")
+    m0 = (np.asarray(mission.spacecraft.residual_dipole_Am2, dtype=float)
+          if residual_dipole_Am2 is None else _vector3(residual_dipole_Am2, "residual_dipole_Am2"))
+    if inertia is None:
+        J = mission.spacecraft.inertia_kgm2
+    else:
+        J = np.asarray(inertia, dtype=float)
+        if J.ndim == 2:
+            J = check_inertia(J, "inertia")
+        elif J.ndim == 3 and J.shape[1:] == (3, 3):
+            for k in range(J.shape[0]):
+                check_inertia(J[k], f"inertia[{k}]")
+        else:
+            raise InputError(f"inertia: expected (3, 3) or (n, 3, 3), got shape {J.shape}", "inertia")
+    batched = J.ndim == 3
+    Jb = J if batched else J[None]
+    w0, period = mission.orbit.rate_rad_s, mission.orbit.period_s
+    A, B, tb = linear_matrices(Jb, w0)
+    if not bias:
+        tb = np.zeros_like(tb)
+    n = int(steps_per_orbit)
+    h = period / n
+    M = _rk4_maps(mission, design, A, B, tb, m0, h, n)                # (b, n, 7, 7)
+    nb = Jb.shape[0]
+    P = np.broadcast_to(np.eye(7), (nb, 7, 7)).copy()
+    with np.errstate(all="ignore"):
+        for k in range(n):
+            P = M[:, k] @ P
+        Phi, c = P[:, :6, :6], P[:, :6, 6]
+        finite = np.all(np.isfinite(Phi), axis=(1, 2))
+        rho = np.full(nb, np.inf)
+        if finite.any():
+            rho[finite] = np.max(np.abs(np.linalg.eigvals(Phi[finite])), axis=-1)
+        stable = rho < 1
+        xs = np.full((nb, n + 1, 6), np.nan)
+        if stable.any():
+            s = np.flatnonzero(stable)
+            z = np.concatenate([np.linalg.solve(np.eye(6) - Phi[s], c[s][..., None])[..., 0],
+                                np.ones((s.size, 1))], axis=1)
+            xs[s, 0] = z[:, :6]
+            for k in range(n):
+                z = np.einsum("bij,bj->bi", M[s, k], z)
+                xs[s, k + 1] = z[:, :6]
+        t = np.arange(n + 1) * h
+        b = mission_field(mission, t)
+        G = weighted_projection(design.q, b)
+        t_mr = -np.einsum("nij,bnj->bni", G, xs @ design.K.T)
+        m = dipole_command(t_mr, b[None])
+        amp = np.rad2deg(np.max(np.abs(xs[..., :3]), axis=1))
+        peak = np.max(np.abs(m), axis=1)
+    amp[~stable] = np.inf
+    peak[~stable] = np.inf
+    inputs = {"model": "linear periodic steady state", "residual_dipole_Am2": m0.tolist(),
+              "steps_per_orbit": n, "bias": bias, "design": design.label, "mission": mission.name,
+              "mission_digest": mission.digest()}
+    res = SteadyState(t, xs, amp, m, peak, rho, stable, inputs)
+    if batched:
+        return res
+    return SteadyState(t, xs[0], amp[0], m[0], peak[0], float(rho[0]), bool(stable[0]), inputs)

@@ -70,3 +70,56 @@ def test_settling_definition_on_a_decay():
 def test_bad_simulation_input(goce, seed13, kw, match):
     with pytest.raises(ValueError, match=match):
         rm.simulate(goce, seed13, **kw)
+
+
+# --------------------------------------------------------------------------- periodic steady state
+
+def test_steady_state_is_the_limit_of_the_simulation(goce, seed13):
+    # independent route: a 30-orbit transient simulation (rho ~ 0.23 per orbit, so the transient
+    # from x0 has decayed by 0.23^28 ~ 1e-18 in the last 2 orbits) against the direct solve
+    # x*(0) = (I - Phi)^-1 c of the same RK4 maps
+    from robustmag.simulation.linear import steady_state
+    ss = steady_state(goce, seed13, residual_dipole_Am2=(2, 2, 2), steps_per_orbit=2000)
+    sim = simulate_linear(goce, seed13, orbits=30, residual_dipole_Am2=(2, 2, 2), output_per_orbit=2000)
+    assert ss.stable and 0 < ss.rho < 1
+    assert np.allclose(ss.amplitude_deg, sim.steady_amplitude_deg, rtol=1e-6, atol=1e-12)
+    assert np.allclose(ss.peak_dipole_Am2, sim.steady_dipole_Am2, rtol=1e-6)
+    # periodic: x*(T) = x*(0)
+    assert np.allclose(ss.x[-1], ss.x[0], rtol=1e-9, atol=1e-14)
+    # and the last simulated orbit follows it (sampled at the same phases)
+    last = sim.x[-2001:]
+    assert np.allclose(last, ss.x, rtol=1e-6, atol=1e-12 + 1e-6 * np.abs(ss.x).max())
+
+
+def test_steady_state_batch_and_resolution(goce, seed13):
+    from robustmag.simulation.linear import steady_state
+    J = goce.spacecraft.inertia_box.sample(3, seed=2)
+    b = steady_state(goce, seed13, inertia=J, steps_per_orbit=500)
+    one = steady_state(goce, seed13, inertia=J[1], steps_per_orbit=500)
+    assert b.amplitude_deg.shape == (3, 3) and b.rho.shape == (3,)
+    assert np.allclose(b.amplitude_deg[1], one.amplitude_deg, rtol=1e-12)
+    fine = steady_state(goce, seed13, inertia=J, steps_per_orbit=2000)
+    # RK4 is 4th order: 500 steps (a 10.7 s step against modes ~100x slower) agree to ~1e-4
+    assert np.allclose(b.amplitude_deg, fine.amplitude_deg, rtol=1e-3)
+    # the default residual dipole is the mission's
+    d = steady_state(goce, seed13)
+    e = steady_state(goce, seed13, residual_dipole_Am2=goce.spacecraft.residual_dipole_Am2)
+    assert np.array_equal(d.amplitude_deg, e.amplitude_deg)
+
+
+def test_steady_state_of_an_unstable_loop_is_flagged(goce):
+    from robustmag.simulation.linear import steady_state
+    wc = rm.design_wood_chen(goce)          # unstable on the true loop (nominal rho ~ 1.5)
+    ss = steady_state(goce, wc)
+    assert not ss.stable and ss.rho > 1
+    assert np.all(np.isinf(ss.amplitude_deg)) and np.all(np.isnan(ss.x))
+
+
+def test_steady_state_rejects_bad_input(goce, seed13):
+    from robustmag.simulation.linear import steady_state
+    with pytest.raises(rm.InputError, match="steps_per_orbit"):
+        steady_state(goce, seed13, steps_per_orbit=5)
+    with pytest.raises(rm.InputError, match="residual_dipole_Am2"):
+        steady_state(goce, seed13, residual_dipole_Am2=(1, 2))
+    with pytest.raises(rm.InputError, match="inertia"):
+        steady_state(goce, seed13, inertia=np.ones((2, 2)))
