@@ -28,7 +28,10 @@ __all__ = [
 from .certify.floquet import floquet_exponents, floquet_multipliers  # noqa: E402
 from .certify.robust import Certificate, certify  # noqa: E402
 from .design.lmi import design_lmi, search_design  # noqa: E402
+from .design.tuning import evaluate_gain, tune_gain  # noqa: E402
+from .simulation.linear import SteadyState, steady_state  # noqa: E402
 from .simulation.montecarlo import MonteCarloResult, monte_carlo  # noqa: E402
 
 __all__ += ["Certificate", "MonteCarloResult", "certify", "design_lmi", "floquet_exponents",
-            "floquet_multipliers", "monte_carlo", "search_design"]
+            "floquet_multipliers", "monte_carlo", "search_design", "SteadyState", "evaluate_gain",
+            "steady_state", "tune_gain"]

@@ -284,6 +284,8 @@ def cmd_design(args) -> int:
                            ("vertices", args.vertices), ("solver", args.solver)):
             if value is not None:
                 params[key] = value
+        if args.no_tuning:
+            params["gain_factors"] = "none"
         with _progress(1, "LMI synthesis") as bar:
             try:
                 design = design_lmi(mission, **params)
@@ -720,7 +722,11 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--dipole-limit", type=_positive_float, default=None, metavar="M",
                    help="dipole budget [A m^2] (default: the smallest magnetorquer limit)")
     d.add_argument("--vertices", metavar="{box,nominal,box+nominal}", default=None,
-                   help="design inertias (default box+nominal)")
+                   help="design inertias (default: nominal for the periodic loop, box+nominal for "
+                        "the averaged one)")
+    d.add_argument("--no-tuning", action="store_true",
+                   help="the plain LMI gain, without the mission's recorded gain_factors (the "
+                        "certified true-loop tuning of search_design)")
     d.add_argument("--solver", metavar="{CLARABEL,SCS}", default=None, help="conic solver")
     d.add_argument("--param", type=_key_value, action="append", metavar="KEY=VALUE",
                    help="any other keyword of robustmag.design_lmi (VALUE parsed as JSON if "

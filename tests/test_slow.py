@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 import robustmag as rm
+from robustmag.simulation.linear import steady_state
 
 pytestmark = pytest.mark.slow
 
@@ -27,3 +28,31 @@ def test_sampled_data_certificate_at_the_mission_sample_time(goce):
     assert cs.verdict == cc.verdict == "stable"
     assert abs(cs.worst_rho - cc.worst_rho) < 1e-3
     assert np.allclose(cs.groups["vertices"]["rho"], cc.groups["vertices"]["rho"], atol=1e-3)
+
+
+def test_recorded_best_design_full_certificates(goce):
+    # issue-4 goal on the recorded design: the full continuous certificate (500 samples, search)
+    # and the sampled-data loop at the mission's 1 s sample time (nominal + 32 vertices)
+    d = rm.design_lmi(goce)
+    c = rm.certify(goce, d, samples=500, seed=0)
+    assert c.verdict == "stable" and c.meets(0.9)
+    cs = rm.certify(goce, d, samples=0, search=False, sample_time_s=goce.controller.sample_time_s)
+    assert cs.verdict == "stable" and cs.meets(0.9)
+    # the 1 s sampled loop is within 1e-3 of the continuous one at the vertices
+    assert abs(cs.worst_rho - float(np.max(np.asarray(c.groups["vertices"]["rho"])))) < 1e-3
+
+
+def test_search_design_finds_the_recorded_design(goce):
+    # the default search (12 periodic LMI designs, tuning of the best, certificates): the result
+    # is certified and reproduces the recorded design (the Nelder-Mead path is deterministic on
+    # one machine; elsewhere rounding may move it, so the check is on the outcome)
+    d = rm.search_design(goce)
+    assert d.info["certified"] is True
+    assert d.info["certificate"]["worst_rho"] <= 0.9
+    assert d.info["sampled_certificate"]["worst_rho"] <= 0.9
+    row = next(r for r in d.info["search"] if r["status"] == "certified")
+    rec = rm.design_lmi(goce)
+    ss = steady_state(goce, rec)
+    score_rec = ss.amplitude_deg[0] / 0.5 + ss.amplitude_deg[2] / 0.25
+    assert row["origin"].endswith("+tuned")
+    assert row["tuning"]["final"]["score"] <= 1.05 * score_rec

@@ -109,10 +109,11 @@ DEFAULTS = {
 }
 """Built-in defaults of :func:`design_lmi` (used when neither the call nor the mission's
 ``[controller.lmi]`` table gives a value); ``None`` means "from the mission". The common and
-periodic values are the best design of the GOCE search (see :func:`search_design`): the periodic
+periodic values are the LMI of the best GOCE design (see :func:`search_design`): the periodic
 LMI at the nominal inertia with q = (1, 1, 1) -- stable on the nominal true loop (rho 0.60) with a
-steady roll of 0.75 deg and yaw of 0.22 deg under the 2 A m^2 residual dipole, but NOT stable at
-the high-sigma1 corner of the inertia box (rho 1.06): it is not a robust certificate."""
+steady roll of 0.73 deg and yaw of 0.21 deg under the 2 A m^2 residual dipole, but NOT stable at
+the high-sigma1 corner of the inertia box (rho 1.06). The GOCE mission also records the
+``gain_factors`` of its true-loop tuning, which make it certified over the box (worst rho 0.686)."""
 
 _PARAMS = tuple(DEFAULTS)
 
@@ -785,7 +786,7 @@ def _is_value(value, ref) -> bool:
 
 
 def _resolve_params(mission, overrides):
-    rec = dict(mission.controller.lmi)
+    rec = {k: v for k, v in mission.controller.lmi.items() if k != "gain_factors"}
     unknown = set(rec) - set(_PARAMS)
     if unknown:
         raise InputError(f"controller.lmi: unknown parameter(s) {sorted(unknown)}; allowed: "
@@ -1049,7 +1050,7 @@ def design_lmi(mission, *, q=None, gamma_bar=None, objective=None, decay_rate_w0
                max_natural_freq_w0=None, min_damping=None, dipole_limit_Am2=None, excursion=None,
                angle_weights=None, control_weight=None, fluctuation_weight=None, lq_W=None, lq_R=None,
                x0=None, vertices=None, performance_at=None, loop=None, phases=None, dilation=None,
-               solver=None, margin=None, diagnose: bool = True) -> Design:
+               solver=None, margin=None, gain_factors=None, diagnose: bool = True) -> Design:
     """Robust state feedback from LMIs over the inertia polytope (SPEC section 5).
 
     Every keyword left as None takes its value from ``mission.controller.lmi`` (the mission's
@@ -1134,6 +1135,13 @@ def design_lmi(mission, *, q=None, gamma_bar=None, objective=None, decay_rate_w0
         Phase nodes per orbit of the periodic LMI (8..720).
     dilation : float
         Fixed scalar lambda > 0 of the dilated periodic LMI (a line-search parameter).
+    gain_factors : array_like (3, 6) or "none", optional
+        Elementwise positive factors applied to the verified LMI gain, ``K = K_lmi * gain_factors``:
+        the result of a certified tuning on the true loop (:func:`robustmag.design.tuning.tune_gain`,
+        run by :func:`search_design`). The LMI guarantees then hold for ``K_lmi`` only; the
+        tuned gain's guarantee is its Floquet certificate. The mission's recorded
+        ``controller.lmi.gain_factors`` are applied only when every other parameter of the call
+        equals its recorded value (they were tuned for that LMI gain); ``"none"`` disables them.
     diagnose : bool
         On infeasibility, re-solve with each constraint group dropped to say which to relax.
 
@@ -1198,6 +1206,14 @@ def design_lmi(mission, *, q=None, gamma_bar=None, objective=None, decay_rate_w0
     design inertias and rejects an unstable one.
     """
     t0 = time.perf_counter()
+    mission = load_mission(mission)
+    call = {"q": q, "gamma_bar": gamma_bar, "objective": objective, "decay_rate_w0": decay_rate_w0,
+            "max_natural_freq_w0": max_natural_freq_w0, "min_damping": min_damping,
+            "dipole_limit_Am2": dipole_limit_Am2, "excursion": excursion, "angle_weights": angle_weights,
+            "control_weight": control_weight, "fluctuation_weight": fluctuation_weight, "lq_W": lq_W,
+            "lq_R": lq_R, "x0": x0, "vertices": vertices, "performance_at": performance_at,
+            "loop": loop, "phases": phases, "dilation": dilation, "solver": solver, "margin": margin}
+    factors, factors_source = _gain_factors(mission, call, gain_factors)
     prob = lmi_problem(mission, q=q, gamma_bar=gamma_bar, objective=objective,
                        decay_rate_w0=decay_rate_w0, max_natural_freq_w0=max_natural_freq_w0,
                        min_damping=min_damping, dipole_limit_Am2=dipole_limit_Am2, excursion=excursion,
@@ -1259,9 +1275,50 @@ def design_lmi(mission, *, q=None, gamma_bar=None, objective=None, decay_rate_w0
     else:
         info["lq_cost_bound"] = report["lq_cost_bound"]
         info["lq_x0_cost_bound"] = report["lq_x0_cost_bound"]
+    params = dict(prob.params)
+    if factors is not None:
+        from .tuning import apply_factors
+        info["lmi_gain"] = K.tolist()
+        info["gain_factors_source"] = factors_source
+        info["proven"] = "for the LMI gain info['lmi_gain'] only: " + info["proven"]
+        info["not_proven"] = ("anything for the tuned gain K = lmi_gain * gain_factors except what its "
+                              "Floquet certificate shows (run robustmag.certify); " + info["not_proven"])
+        K = apply_factors(K, factors)
+        params["gain_factors"] = factors.tolist()
     return Design(K=K, q=prob.q, kind="lmi", gamma_bar=prob.Gb, gamma_bar_variant=prob.params["gamma_bar"],
-                  inertia_kgm2=prob.mission.spacecraft.inertia_kgm2, parameters=prob.params, info=info,
+                  inertia_kgm2=prob.mission.spacecraft.inertia_kgm2, parameters=params, info=info,
                   mission=prob.mission.name)
+
+
+def _same_value(a, b) -> bool:
+    if isinstance(a, str) or isinstance(b, str):
+        return a == b
+    try:
+        return np.array_equal(np.asarray(a, dtype=float), np.asarray(b, dtype=float))
+    except (TypeError, ValueError):
+        return a == b
+
+
+def _gain_factors(mission, call, given):
+    """Factors to apply to the LMI gain and where they come from (see :func:`design_lmi`)."""
+    from .tuning import apply_factors
+    if isinstance(given, str):
+        if given != "none":
+            raise InputError(f"gain_factors: expected a (3, 6) array of positive factors or 'none', "
+                             f"got {given!r}", "gain_factors")
+        return None, None
+    if given is not None:
+        return apply_factors(np.ones((3, 6)), given), "call"
+    rec = mission.controller.lmi
+    if "gain_factors" not in rec:
+        return None, None
+    resolved = _resolve_params(mission, {})
+    if all(_same_value(v, resolved.get(k)) for k, v in call.items() if v is not None):
+        try:
+            return apply_factors(np.ones((3, 6)), rec["gain_factors"]), "mission controller.lmi"
+        except InputError as exc:
+            raise InputError(f"controller.lmi.{exc}", "controller.lmi.gain_factors") from None
+    return None, None
 
 
 # --------------------------------------------------------------------------- search
@@ -1294,8 +1351,9 @@ def _grid_points(grid):
 
 def search_design(mission, *, margin_rho: float = 0.9, grid=None, base=None, samples: int = 100,
                   seed: int = 0, orbits: float = 10.0, residual_dipole_Am2=None, goal_deg=GOAL_DEG,
-                  refine_top: int = 2, certify_top: int = 3, require_margin: bool = True,
-                  progress: bool = False) -> Design:
+                  refine_top: int = 2, certify_top: int = 3, tune_top: int = 1,
+                  tune_evaluations: int = 4000, tune_target_rho=None, sampled_check: bool = True,
+                  require_margin: bool = True, progress: bool = False) -> Design:
     """Search the free LMI parameters and keep the designs whose TRUE periodic loop is certified.
 
     For every grid point an LMI design is made (:func:`design_lmi` with ``base`` and the point),
@@ -1307,9 +1365,16 @@ def search_design(mission, *, margin_rho: float = 0.9, grid=None, base=None, sam
        stay within the magnetorquer limit);
     3. the best ``refine_top`` designs that fail at a vertex are re-designed with that vertex
        added to their design inertias (one round);
-    4. the ``certify_top`` best survivors get the full robust certificate
+    4. **certified tuning**: the best ``tune_top`` nominal-stable designs (by score) are tuned on
+       the true loop (:func:`robustmag.design.tuning.tune_gain`: factors on the non-zero gain
+       entries, Floquet radius at the nominal inertia and the vertices <= ``tune_target_rho``,
+       peak dipole and bandwidth bounds) and the tuned designs, reproduced through
+       ``design_lmi(mission, **parameters)`` (``gain_factors``), are screened like the others;
+    5. the ``certify_top`` best survivors get the full robust certificate
        (:func:`robustmag.certify.robust.certify`: nominal, centre, vertices, ``samples`` random
-       inertias, worst-case search) and are kept if ``certificate.meets(margin_rho)``.
+       inertias, worst-case search) and, with ``sampled_check``, the certificate of the
+       **sampled-data** loop at the mission's sample time at the nominal inertia and the vertices;
+       a design is kept if every certificate ``meets(margin_rho)``.
 
     The score is ``roll / goal_roll + yaw / goal_yaw`` (nominal steady amplitudes [deg]).
 
@@ -1334,6 +1399,15 @@ def search_design(mission, *, margin_rho: float = 0.9, grid=None, base=None, sam
         Roll and yaw amplitudes [deg] that normalise the score.
     refine_top, certify_top : int
         Numbers of designs refined with their worst vertex / fully certified.
+    tune_top : int
+        Number of designs tuned on the true loop (0 = no tuning: LMI gains only).
+    tune_evaluations : int
+        Evaluation budget of each tuning (about 0.1 s each for GOCE).
+    tune_target_rho : float, optional
+        Radius bound at the nominal inertia and the vertices during the tuning; default
+        ``margin_rho - 0.02`` (the worst case over the box can lie between the vertices).
+    sampled_check : bool
+        Also certify the sampled-data loop (zero-order hold at ``mission.controller.sample_time_s``).
     require_margin : bool
         If True (default) and no design meets ``margin_rho``, raise :class:`InfeasibleDesign`
         (its ``table`` attribute holds the search table). If False, return the best-scoring
@@ -1356,10 +1430,15 @@ def search_design(mission, *, margin_rho: float = 0.9, grid=None, base=None, sam
     if margin_rho >= 1:
         raise InputError(f"margin_rho: expected a spectral radius bound in (0, 1), got {margin_rho}",
                          "margin_rho")
-    for name, val in (("refine_top", refine_top), ("certify_top", certify_top), ("samples", samples)):
+    for name, val in (("refine_top", refine_top), ("certify_top", certify_top), ("samples", samples),
+                      ("tune_top", tune_top), ("tune_evaluations", tune_evaluations)):
         if isinstance(val, bool) or not isinstance(val, (int, np.integer)) or val < 0:
             raise InputError(f"{name}: expected a non-negative integer, got {val!r}", name)
     goal = _vector(goal_deg, 2, "goal_deg", positive=True)
+    tune_rho = margin_rho - 0.02 if tune_target_rho is None else \
+        _finite_float(tune_target_rho, "tune_target_rho", positive=True)
+    if tune_top and not 0 < tune_rho < 1:
+        raise InputError(f"tune_target_rho: expected a bound in (0, 1), got {tune_rho}", "tune_target_rho")
     default_grid = grid is None
     points = _grid_points(DEFAULT_SEARCH_GRID if default_grid else grid)
     base = dict(DEFAULT_SEARCH_BASE if default_grid and base is None else (base or {}))
@@ -1378,7 +1457,8 @@ def search_design(mission, *, margin_rho: float = 0.9, grid=None, base=None, sam
         row = {"origin": origin, "params": _jsonable_params(params)}
         t0 = time.perf_counter()
         try:
-            d = design_lmi(mission, **params, diagnose=False)
+            # grid points are plain LMI designs: never the mission's recorded tuning factors
+            d = design_lmi(mission, **{"gain_factors": "none", **params}, diagnose=False)
         except (SolverFailure, VerificationError, InputError) as exc:
             row.update(status=f"{type(exc).__name__}: {str(exc)[:160]}",
                        design_time_s=time.perf_counter() - t0)
@@ -1432,6 +1512,18 @@ def search_design(mission, *, margin_rho: float = 0.9, grid=None, base=None, sam
         cur_arr = _design_vertices(mission, cur)[0]
         p["vertices"] = np.concatenate([cur_arr, V[r["worst_vertex"]][None]]).tolist()
         evaluate(p, f"{r['origin']}+vertex{r['worst_vertex']}")
+    # certified tuning of the best nominal-stable designs on the true loop
+    if tune_top:
+        from .tuning import tune_gain
+        pool = sorted((x for x in designs if math.isfinite(x[0].get("score", math.inf))
+                       and "gain_factors" not in x[1].parameters), key=lambda x: x[0]["score"])
+        for r, d in pool[:tune_top]:
+            log(f"{r['origin']}: tuning on the true loop ({tune_evaluations} evaluations)")
+            tuned = tune_gain(mission, d, target_rho=tune_rho, goal_deg=goal,
+                              max_evaluations=tune_evaluations, residual_dipole_Am2=rd,
+                              progress=progress)
+            evaluate(tuned.parameters, f"{r['origin']}+tuned")
+            table[-1]["tuning"] = tuned.info["tuning"]
     # full certificates of the best survivors
     survivors = sorted((x for x in designs if x[0]["status"] == "screened"), key=lambda x: x[0]["score"])
     best = None
@@ -1443,6 +1535,16 @@ def search_design(mission, *, margin_rho: float = 0.9, grid=None, base=None, sam
                               "worst_inertia_kgm2": np.asarray(cert.worst_inertia).tolist()}
         row["status"] = "certified" if cert.meets(margin_rho) else "rejected: certificate"
         log(f"{row['origin']}: certificate {cert.verdict} worst {cert.worst_rho:.4f} -> {row['status']}")
+        if row["status"] == "certified" and sampled_check:
+            ts = mission.controller.sample_time_s
+            cs = certify(mission, d, samples=0, search=False, sample_time_s=ts)
+            row["sampled_certificate"] = {"sample_time_s": ts, "verdict": cs.verdict,
+                                          "nominal_rho": cs.nominal_rho, "worst_rho": cs.worst_rho,
+                                          "worst_error": cs.worst_error, "worst_source": cs.worst_source}
+            if not cs.meets(margin_rho):
+                row["status"] = "rejected: sampled-data certificate"
+            log(f"{row['origin']}: sampled-data (Ts = {ts:g} s) {cs.verdict} worst {cs.worst_rho:.4f} "
+                f"-> {row['status']}")
         if row["status"] == "certified" and best is None:
             best = (row, d)
     elapsed = time.perf_counter() - t_start
@@ -1472,7 +1574,8 @@ def search_design(mission, *, margin_rho: float = 0.9, grid=None, base=None, sam
         msg = "certified"
     row, d = best
     info = {**d.info, "search": table, "search_summary": {**summary, "result": msg},
-            "certified": certified, "certificate": row.get("certificate")}
+            "certified": certified, "certificate": row.get("certificate"),
+            "sampled_certificate": row.get("sampled_certificate")}
     return dataclasses.replace(d, info=info)
 
 

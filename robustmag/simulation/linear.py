@@ -303,27 +303,34 @@ def steady_state(mission, design, *, residual_dipole_Am2=None, inertia=None,
         tb = np.zeros_like(tb)
     n = int(steps_per_orbit)
     h = period / n
-    M = _rk4_maps(mission, design, A, B, tb, m0, h, n)                # (b, n, 7, 7)
     nb = Jb.shape[0]
-    P = np.broadcast_to(np.eye(7), (nb, 7, 7)).copy()
+    rho = np.full(nb, np.inf)
+    xs = np.full((nb, n + 1, 6), np.nan)
+    chunk = max(1, int(_MAX_MAP_BYTES // (n * 49 * 8 * 3)))
     with np.errstate(all="ignore"):
-        for k in range(n):
-            P = M[:, k] @ P
-        Phi, c = P[:, :6, :6], P[:, :6, 6]
-        finite = np.all(np.isfinite(Phi), axis=(1, 2))
-        rho = np.full(nb, np.inf)
-        if finite.any():
-            rho[finite] = np.max(np.abs(np.linalg.eigvals(Phi[finite])), axis=-1)
-        stable = rho < 1
-        xs = np.full((nb, n + 1, 6), np.nan)
-        if stable.any():
-            s = np.flatnonzero(stable)
-            z = np.concatenate([np.linalg.solve(np.eye(6) - Phi[s], c[s][..., None])[..., 0],
-                                np.ones((s.size, 1))], axis=1)
-            xs[s, 0] = z[:, :6]
+        for lo in range(0, nb, chunk):
+            sl = slice(lo, min(nb, lo + chunk))
+            M = _rk4_maps(mission, design, A[sl], B[sl], tb[sl], m0, h, n)     # (b, n, 7, 7)
+            P = np.broadcast_to(np.eye(7), (M.shape[0], 7, 7)).copy()
             for k in range(n):
-                z = np.einsum("bij,bj->bi", M[s, k], z)
-                xs[s, k + 1] = z[:, :6]
+                P = M[:, k] @ P
+            Phi, c = P[:, :6, :6], P[:, :6, 6]
+            finite = np.all(np.isfinite(Phi), axis=(1, 2))
+            r = np.full(M.shape[0], np.inf)
+            if finite.any():
+                r[finite] = np.max(np.abs(np.linalg.eigvals(Phi[finite])), axis=-1)
+            rho[sl] = r
+            s = np.flatnonzero(r < 1)
+            if s.size:
+                z = np.concatenate([np.linalg.solve(np.eye(6) - Phi[s], c[s][..., None])[..., 0],
+                                    np.ones((s.size, 1))], axis=1)
+                xc = np.empty((s.size, n + 1, 6))
+                xc[:, 0] = z[:, :6]
+                for k in range(n):
+                    z = np.einsum("bij,bj->bi", M[s, k], z)
+                    xc[:, k + 1] = z[:, :6]
+                xs[lo + s] = xc
+        stable = rho < 1
         t = np.arange(n + 1) * h
         b = mission_field(mission, t)
         G = weighted_projection(design.q, b)

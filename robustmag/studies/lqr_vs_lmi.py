@@ -1,11 +1,15 @@
 """LQR against LMI for GOCE with the residual dipole (issue 4).
 
 Side-by-side: the averaged LQR designs of the seed (q1 = 1, 7, 13; both Gamma_bar variants), the
-Wood-Chen baseline, LMI designs with several objectives, and the certified best LMI design (the
-parameters recorded in the mission's ``[controller.lmi]``, found by ``search_design``). For each:
-nominal rho and worst rho over the box (Floquet certificate of the true continuous loop), steady
-roll/pitch/yaw amplitudes at the nominal inertia and worst over the box (linear periodic loop,
-2 A m^2 residual dipole, 500 samples + 32 vertices), settling, peak dipole, synthesis time.
+Wood-Chen baseline, LMI designs (the periodic-loop H-infinity LMI of the recorded parameters
+without its tuning, the averaged guaranteed-LQ-cost and H2 LMIs) and the certified best design
+(``design_lmi(mission)``: the recorded periodic LMI gain times the recorded ``gain_factors`` of
+the true-loop tuning that ``search_design`` ran). For each: nominal rho and worst rho over the box
+(Floquet certificate of the true continuous loop), the periodic steady-state roll/pitch/yaw
+amplitudes under the 2 A m^2 residual dipole at the nominal inertia and worst over the box
+(32 vertices + 500 samples; :func:`robustmag.simulation.linear.steady_state`), settling and peak
+dipole of the transient from the mission's x0 (linear loop), synthesis time. The certified best
+design also gets the sampled-data certificate at the mission's sample time.
 """
 
 from __future__ import annotations
@@ -19,13 +23,16 @@ from ..certify.robust import certify
 from ..design.lqr import design_lqr, design_wood_chen
 from ..errors import SolverFailure, VerificationError
 from ..mission import load_mission
-from ..simulation.linear import simulate_linear
-from ..simulation.montecarlo import monte_carlo
+from ..simulation.linear import simulate_linear, steady_state
+
+BEST = "Certified best: LMI + true-loop tuning (recorded)"
+"""Row name of the recorded design (``design_lmi(mission)``)."""
 
 LMI_VARIANTS = {
-    "LMI H-inf (recorded parameters)": {},
-    "LMI guaranteed LQ cost": {"objective": "lq"},
-    "LMI H2": {"objective": "h2"},
+    "LMI periodic H-inf (recorded, untuned)": {"gain_factors": "none"},
+    "LMI averaged guaranteed LQ cost": {"objective": "lq"},
+    "LMI averaged H2": {"objective": "h2"},
+    BEST: {},
 }
 
 
@@ -37,7 +44,7 @@ def _designs(mission, quick):
         for q1 in ((13.0,) if quick else (1.0, 7.0, 13.0)):
             out[f"LQR q1={q1:g} ({v})"] = lambda v=v, q1=q1: design_lqr(mission, q=(q1, 1, 1), gamma_bar=v)
     out["Wood-Chen (q1=13)"] = lambda: design_wood_chen(mission, q=(13, 1, 1))
-    variants = dict(list(LMI_VARIANTS.items())[:1]) if quick else LMI_VARIANTS
+    variants = {k: v for k, v in LMI_VARIANTS.items() if not quick or "averaged" not in k}
     for name, kw in variants.items():
         out[name] = lambda kw=kw: design_lmi(mission, **kw)
     return out
@@ -51,6 +58,9 @@ def compute(mission="goce", *, samples: int = 500, orbits: float = 10.0, seed: i
         samples, orbits = min(samples, 16), min(orbits, 4.0)
     dist = mission.spacecraft.residual_dipole_Am2
     m_lim = float(np.min(mission.magnetorquers.m_max_Am2))
+    box = mission.spacecraft.inertia_box
+    sampled = not quick
+    sampled_cert = None
     rows, designs = [], {}
     for name, make in _designs(mission, quick).items():
         t0 = time.perf_counter()
@@ -63,11 +73,12 @@ def compute(mission="goce", *, samples: int = 500, orbits: float = 10.0, seed: i
         designs[name] = d
         c = certify(mission, d, samples=samples, seed=seed, progress=progress)
         sim = simulate_linear(mission, d, orbits=orbits, residual_dipole_Am2=dist)
-        mc = monte_carlo(mission, d, samples=samples, orbits=orbits, seed=seed, model="linear",
-                         progress=progress)
-        worst = mc.summary["steady_amplitude_deg"]["worst"]
-        a = sim.steady_amplitude_deg
-        rows.append({
+        ss = steady_state(mission, d, residual_dipole_Am2=dist)
+        J_box = np.concatenate([box.vertices(), box.sample(samples, seed=seed)])
+        ssb = steady_state(mission, d, residual_dipole_Am2=dist, inertia=J_box, steps_per_orbit=500)
+        worst = np.max(ssb.amplitude_deg, axis=0)
+        a = ss.amplitude_deg
+        row = {
             "design": name, "status": "ok", "nominal rho": c.nominal_rho, "worst rho (box)": c.worst_rho,
             "certificate": c.verdict, "meets rho <= 0.9": c.meets(0.9),
             "roll [deg]": a[0], "pitch [deg]": a[1], "yaw [deg]": a[2],
@@ -76,8 +87,17 @@ def compute(mission="goce", *, samples: int = 500, orbits: float = 10.0, seed: i
             "peak dipole [A m^2]": float(np.max(sim.peak_dipole_Am2)),
             "within dipole limit": bool(np.max(sim.peak_dipole_Am2) <= m_lim),
             "synthesis [s]": t_syn,
-        })
-    return {"rows": rows, "designs": designs,
+        }
+        if name == BEST and sampled:
+            ts = mission.controller.sample_time_s
+            cs = certify(mission, d, samples=0, search=False, sample_time_s=ts, progress=progress)
+            row["sampled rho (Ts, vertices)"] = cs.worst_rho
+            row["sampled certificate"] = cs.verdict
+            sampled_cert = {"sample_time_s": ts, "verdict": cs.verdict, "nominal_rho": cs.nominal_rho,
+                            "worst_rho": cs.worst_rho, "worst_error": cs.worst_error,
+                            "worst_source": cs.worst_source}
+        rows.append(row)
+    return {"rows": rows, "designs": designs, "sampled_certificate": sampled_cert,
             "inputs": {"mission": mission.name, "mission_digest": mission.digest(), "samples": samples,
                        "orbits": orbits, "seed": seed, "residual_dipole_Am2": dist.tolist(), "quick": quick}}
 
@@ -100,11 +120,26 @@ def run(out_dir="reports/lqr_vs_lmi", *, quick: bool = False, samples: int = 500
     rep.section("What this is", (
         "Every design is applied through the weighted projection and certified on the true periodic "
         f"loop (Floquet multipliers at the design inertia, 32 vertices, {inp['samples']} samples and a "
-        "worst-case search). Amplitudes: linear periodic loop with the 2 A m^2 residual dipole, "
-        f"{inp['orbits']:g} orbits; 'worst' over the vertices and {inp['samples']} random inertias. "
+        "worst-case search). Amplitudes: the periodic steady state of the linear loop under the "
+        "2 A m^2 residual dipole (solved directly from the one-orbit map), at the nominal inertia "
+        f"and worst over the 32 vertices and {inp['samples']} random inertias; settling and peak "
+        f"dipole: the transient from the mission's x0 over {inp['orbits']:g} orbits. "
         "Goal of the certified best design: worst rho <= 0.9 over the box, nominal steady roll "
         "<= 0.5 deg and yaw <= 0.25 deg, peak dipole within 400 A m^2."))
     rep.table(res["rows"], key="comparison", digits=3)
+    best = next((d for n, d in res["designs"].items() if n == BEST), None)
+    if best is not None:
+        sc = res["sampled_certificate"]
+        tuning = best.info.get("gain_factors_source")
+        rep.section("The certified best design", (
+            "`rm.design_lmi(mission)`: the periodic H-infinity LMI gain (recorded parameters), "
+            "times the elementwise `gain_factors` recorded in the mission "
+            f"(source: {tuning}) that `search_design` found by tuning the gain on the true loop "
+            "(`robustmag.design.tuning.tune_gain`). The LMI guarantees hold for the untuned gain "
+            "only; the tuned gain's guarantee is its Floquet certificate in the table"
+            + (f", and the sampled-data certificate at Ts = {sc['sample_time_s']:g} s over the "
+               f"nominal inertia and the vertices: {sc['verdict']}, worst rho {sc['worst_rho']:.4f} "
+               f"(error {sc['worst_error']:.1e})." if sc else ".")))
     ok = [r for r in res["rows"] if r.get("status") == "ok"]
     if ok:
         rep.figure(plotting.plot_comparison(ok, ["worst rho (box)", "roll [deg]", "yaw [deg]", "worst roll [deg]"],
@@ -120,7 +155,7 @@ def run(out_dir="reports/lqr_vs_lmi", *, quick: bool = False, samples: int = 500
          "affine in J, so on the whole box)",
          "the Floquet multipliers of every evaluated true loop, to their error estimates"],
         ["stability of the true periodic loop over the box (vertices, samples, search)",
-         "the amplitudes over the box (linear Monte Carlo)"])
+         "the steady-state amplitudes over the box (vertices and random samples)"])
     rep.add_results(elapsed_s=time.perf_counter() - t0,
                     designs={k: d.to_dict() for k, d in res["designs"].items()})
     rep.write(out_dir)

@@ -42,9 +42,10 @@ def periodic_design(goce):
 
 
 def test_recorded_mission_parameters_reproduce_the_best_design(periodic_design):
-    # goce.toml records the parameters search_design found; they equal the built-in defaults
+    # goce.toml records the parameters search_design found; its LMI parameters equal the built-in
+    # defaults (the recorded gain_factors of the true-loop tuning: tests/design/test_tuning.py)
     recorded = design_lmi(rm.load_mission("goce"))
-    assert np.array_equal(recorded.K, periodic_design.K)
+    assert np.array_equal(np.asarray(recorded.info["lmi_gain"]), periodic_design.K)
 
 
 # ------------------------------------------------------------------ verification
@@ -203,9 +204,9 @@ def test_search_reports_its_table_and_honours_the_margin(goce):
     grid = [{"loop": "averaged", "vertices": "nominal", "objective": "lq", "q": [13.0, 1.0, 1.0],
              "decay_rate_w0": 0.0, "max_natural_freq_w0": math.inf, "dipole_limit_Am2": math.inf}]
     with pytest.raises(InfeasibleDesign) as err:
-        search_design(goce, grid=grid, samples=0, refine_top=0)
+        search_design(goce, grid=grid, samples=0, refine_top=0, tune_top=0)
     assert "no LMI design meets" in str(err.value) and len(err.value.table) == 1
-    d = search_design(goce, grid=grid, samples=0, refine_top=0, require_margin=False)
+    d = search_design(goce, grid=grid, samples=0, refine_top=0, tune_top=0, require_margin=False)
     row = d.info["search"][0]
     assert d.info["certified"] is False and row["status"] == "rejected: vertex rho"
     assert 0 < row["nominal_rho"] < 0.9 and row["vertex_rho_max"] > 0.9

@@ -123,3 +123,13 @@ def test_steady_state_rejects_bad_input(goce, seed13):
         steady_state(goce, seed13, residual_dipole_Am2=(1, 2))
     with pytest.raises(rm.InputError, match="inertia"):
         steady_state(goce, seed13, inertia=np.ones((2, 2)))
+
+
+def test_steady_state_chunks_agree(goce, seed13, monkeypatch):
+    import robustmag.simulation.linear as lin
+    J = goce.spacecraft.inertia_box.sample(5, seed=3)
+    whole = lin.steady_state(goce, seed13, inertia=J, steps_per_orbit=100)
+    monkeypatch.setattr(lin, "_MAX_MAP_BYTES", 2 * 100 * 49 * 8 * 3)     # 2 inertias per chunk
+    parts = lin.steady_state(goce, seed13, inertia=J, steps_per_orbit=100)
+    assert np.array_equal(whole.amplitude_deg, parts.amplitude_deg)
+    assert np.array_equal(whole.rho, parts.rho)
