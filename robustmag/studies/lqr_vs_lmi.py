@@ -14,6 +14,7 @@ design also gets the sampled-data certificate at the mission's sample time.
 
 from __future__ import annotations
 
+import math
 import time
 from pathlib import Path
 
@@ -141,18 +142,24 @@ def run(out_dir="reports/lqr_vs_lmi", *, quick: bool = False, samples: int = 500
                f"nominal inertia and the vertices: {sc['verdict']}, worst rho {sc['worst_rho']:.4f} "
                f"(error {sc['worst_error']:.1e})." if sc else ".")))
     ok = [r for r in res["rows"] if r.get("status") == "ok"]
-    if ok:
-        rep.figure(plotting.plot_comparison(ok, ["worst rho (box)", "roll [deg]", "yaw [deg]", "worst roll [deg]"],
+    nominal_rho = {r["design"]: r["nominal rho"] for r in ok}
+    stable_rows = [r for r in ok if r["nominal rho"] < 1]
+    if stable_rows:
+        rep.figure(plotting.plot_comparison(stable_rows, ["worst rho (box)", "roll [deg]", "yaw [deg]", "worst roll [deg]"],
                                             fig / "comparison.png", label_key="design",
                                             title="LQR vs LMI (residual dipole)"),
-                   "Worst rho over the box and steady amplitudes")
+                   "Worst rho over the box and steady amplitudes (designs stable at the nominal "
+                   "inertia)")
         runs = {name: simulate_linear(mission, d, orbits=inp["orbits"], residual_dipole_Am2=mission.spacecraft.residual_dipole_Am2)
-                for name, d in res["designs"].items() if "13" in name or "LMI" in name}
+                for name, d in res["designs"].items()
+                if ("13" in name or "LMI" in name) and nominal_rho.get(name, math.inf) < 1}
         rep.figure(plotting.plot_attitude(runs, fig / "attitude.png", title="nominal inertia, residual dipole"),
-                   "Attitude of the q1 = 13 LQR designs and the LMI designs")
+                   "Attitude of the q1 = 13 LQR designs and the LMI designs that are stable at the "
+                   "nominal inertia (the others diverge)")
     rep.proven_vs_sampled(
-        ["each LMI design: its LMIs re-verified in numpy at every vertex of the box (averaged model, "
-         "affine in J, so on the whole box)",
+        ["each LMI solution: its LMIs re-verified in numpy at its design inertias (averaged LMIs: "
+         "affine in J, so on the convex hull of the design vertices; periodic LMI: at the nominal "
+         "inertia and the sampled phases) -- for the LMI gain, not for a tuned gain",
          "the Floquet multipliers of every evaluated true loop, to their error estimates"],
         ["stability of the true periodic loop over the box (vertices, samples, search)",
          "the steady-state amplitudes over the box (vertices and random samples)"])
