@@ -165,6 +165,20 @@ def test_design_lmi_nominal_vertex(capsys, tmp_path):
     assert json.loads(stdout)["design"]["kind"] == "lmi"
 
 
+def test_design_lmi_recorded_and_untuned(capsys, tmp_path):
+    # no options: the mission's recorded certified design (LMI gain x recorded gain_factors);
+    # --no-tuning: the plain LMI gain
+    code, _, err = cli(capsys, "design", "lmi", "goce", "-o", tmp_path / "best.json")
+    assert code == 0, err
+    best = rm.Design.load(tmp_path / "best.json")
+    code, _, err = cli(capsys, "design", "lmi", "goce", "--no-tuning", "-o", tmp_path / "lmi.json")
+    assert code == 0, err
+    plain = rm.Design.load(tmp_path / "lmi.json")
+    assert "gain_factors" in best.parameters and "gain_factors" not in plain.parameters
+    F = np.asarray(best.parameters["gain_factors"])
+    assert np.allclose(best.K, plain.K * F, rtol=1e-7, atol=1e-12)
+
+
 @pytest.mark.parametrize("argv, pattern", [
     (["--objective", "bogus"], "objective"),
     (["--param", "no_such_option=3"], "no_such_option"),
