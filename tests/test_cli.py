@@ -155,10 +155,7 @@ def test_design_lmi_nominal_vertex(capsys, tmp_path):
     out = tmp_path / "lmi.json"
     code, stdout, err = cli(capsys, "design", "lmi", "goce", "--vertices", "nominal", "--q1", "13",
                             "--decay-rate", "0.05", "-o", out, "--json")
-    if code == 1:  # solver or re-verification failure: reported as a failed check, one line
-        assert_one_line_error(err)
-        return
-    assert code == 0, err
+    assert code == 0, err            # this averaged LMI is feasible and passes its re-check
     d = rm.Design.load(out)
     assert d.kind == "lmi" and d.q.tolist() == [13.0, 1.0, 1.0]
     assert d.parameters["vertices"] == "nominal"
