@@ -60,6 +60,7 @@ from ..model.averaging import GAMMA_BAR_VARIANTS, gamma_bar as _gamma_bar
 from ..model.dynamics import linear_matrices, linearize
 from ..model.field import mission_field
 from .common import Design, weight_matrix as _weight
+from .tuning import GOAL_DEG
 
 OBJECTIVES = ("hinf", "h2", "lq")
 """Performance objectives of :func:`design_lmi`."""
@@ -1332,8 +1333,6 @@ DEFAULT_SEARCH_GRID = {"q": [(1.0, 1.0, 1.0), (4.0, 1.0, 1.0), (13.0, 1.0, 1.0)]
 """Default free parameters of :func:`search_design` (12 periodic LMI designs at the nominal
 inertia, about 5 s each)."""
 
-GOAL_DEG = (0.5, 0.25)
-"""Issue-4 goal: nominal steady roll and yaw amplitudes [deg] under the residual dipole."""
 
 
 def _grid_points(grid):

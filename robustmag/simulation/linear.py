@@ -40,6 +40,20 @@ def _vector3(v, name):
     return arr
 
 
+def _check_inertia_batch(mission, inertia) -> np.ndarray:
+    """The simulated inertia(s): the mission's design inertia, or a validated (3, 3) / (n, 3, 3)."""
+    if inertia is None:
+        return mission.spacecraft.inertia_kgm2
+    J = np.asarray(inertia, dtype=float)
+    if J.ndim == 2:
+        return check_inertia(J, "inertia")
+    if J.ndim == 3 and J.shape[1:] == (3, 3):
+        for k in range(J.shape[0]):
+            check_inertia(J[k], f"inertia[{k}]")
+        return J
+    raise InputError(f"inertia: expected (3, 3) or (n, 3, 3), got shape {J.shape}", "inertia")
+
+
 def simulate_linear(mission, design, *, orbits: float = 10.0, residual_dipole_Am2=None, x0=None,
                     inertia=None, steps_per_orbit: int = 2000, output_per_orbit: int = 400,
                     method: str = "rk4", saturation: bool = False, bias: bool = True,
@@ -88,17 +102,7 @@ def simulate_linear(mission, design, *, orbits: float = 10.0, residual_dipole_Am
     x0 = mission.x0 if x0 is None else np.asarray(x0, dtype=float)
     if x0.shape != (6,) or not np.all(np.isfinite(x0)):
         raise InputError(f"x0: expected 6 finite numbers, got {x0!r}", "x0")
-    if inertia is None:
-        J = mission.spacecraft.inertia_kgm2
-    else:
-        J = np.asarray(inertia, dtype=float)
-        if J.ndim == 2:
-            J = check_inertia(J, "inertia")
-        elif J.ndim == 3 and J.shape[1:] == (3, 3):
-            for k in range(J.shape[0]):
-                check_inertia(J[k], f"inertia[{k}]")
-        else:
-            raise InputError(f"inertia: expected (3, 3) or (n, 3, 3), got shape {J.shape}", "inertia")
+    J = _check_inertia_batch(mission, inertia)
     batched = J.ndim == 3
     Jb = J if batched else J[None]
     if method == "ode" and batched:
@@ -284,17 +288,7 @@ def steady_state(mission, design, *, residual_dipole_Am2=None, inertia=None,
                          "steps_per_orbit")
     m0 = (np.asarray(mission.spacecraft.residual_dipole_Am2, dtype=float)
           if residual_dipole_Am2 is None else _vector3(residual_dipole_Am2, "residual_dipole_Am2"))
-    if inertia is None:
-        J = mission.spacecraft.inertia_kgm2
-    else:
-        J = np.asarray(inertia, dtype=float)
-        if J.ndim == 2:
-            J = check_inertia(J, "inertia")
-        elif J.ndim == 3 and J.shape[1:] == (3, 3):
-            for k in range(J.shape[0]):
-                check_inertia(J[k], f"inertia[{k}]")
-        else:
-            raise InputError(f"inertia: expected (3, 3) or (n, 3, 3), got shape {J.shape}", "inertia")
+    J = _check_inertia_batch(mission, inertia)
     batched = J.ndim == 3
     Jb = J if batched else J[None]
     w0, period = mission.orbit.rate_rad_s, mission.orbit.period_s
