@@ -4,7 +4,10 @@ All input validation of a mission lives here. Equation and section numbers "thes
 the MSc thesis the package reproduces (Introzzi 2010, see docs/references.md). A :class:`Mission`
 holds
 
-* :class:`OrbitSpec` -- circular orbit and tilted-dipole field parameters,
+* :class:`OrbitSpec` -- circular orbit and tilted-dipole field parameters, and the real orbit
+  (epoch, node from the local time or the RAAN, phase, or a two-line element set),
+* :class:`FieldSpec` -- which field model the mission's field objects use (periodic dipole,
+  IGRF-14 tilted dipole, IGRF-14 to a degree; see docs/field.md),
 * :class:`SpacecraftSpec` -- nominal inertia, inertia uncertainty box, residual dipole, drag data,
 * :class:`MagnetorquerSpec` -- dipole limit per axis,
 * :class:`ControllerSpec` -- sample time and the default design parameters (weights q, LQR W, R;
@@ -18,6 +21,7 @@ attribute names the offending field, e.g. ``"spacecraft.inertia_kgm2"``.
 from __future__ import annotations
 
 import dataclasses
+import datetime as _dt
 import hashlib
 import itertools
 import json
@@ -34,6 +38,14 @@ from .errors import MissionError
 MISSIONS_DIR = Path(__file__).parent / "missions"
 
 _SATURATION_MODES = ("per_axis", "norm")
+
+DEFAULT_EPOCH = "2026-01-01T00:00:00"
+"""Default mission epoch (UTC, ISO-8601): the origin of the times of the real field models."""
+
+FIELD_MODELS = ("dipole", "tilted-dipole", "igrf")
+"""Field models of a mission's ``[field]`` section (see :class:`FieldSpec`)."""
+
+_EPOCH_YEARS = (1800, 2200)
 
 
 # --------------------------------------------------------------------------- helpers
@@ -65,6 +77,55 @@ def _finite_float(value: Any, name: str, *, positive: bool = False, nonnegative:
     if lo is not None and v < lo or hi is not None and v > hi:
         raise MissionError(f"{name}: expected a value in [{lo}, {hi}], got {v}", name)
     return v
+
+
+def parse_epoch_utc(value: Any, name: str = "orbit.epoch", *, error: type = MissionError) -> _dt.datetime:
+    """An epoch as an aware UTC datetime, from ISO-8601 text (UTC unless it carries an offset,
+    ``"Z"`` or ``"+02:00"``) or a datetime (naive = UTC); ``error`` (naming ``name``) if invalid."""
+    d = value
+    if isinstance(value, str):
+        try:
+            d = _dt.datetime.fromisoformat(value.strip().replace("Z", "+00:00"))
+        except ValueError:
+            d = None
+    if not isinstance(d, _dt.datetime):
+        raise error(f"{name}: expected an ISO-8601 UTC date-time such as '2026-01-01T00:00:00', "
+                    f"got {value!r}", name)
+    d = d.replace(tzinfo=_dt.timezone.utc) if d.tzinfo is None else d.astimezone(_dt.timezone.utc)
+    if not _EPOCH_YEARS[0] <= d.year < _EPOCH_YEARS[1]:
+        raise error(f"{name}: expected a year in [{_EPOCH_YEARS[0]}, {_EPOCH_YEARS[1]}), got "
+                    f"{d.isoformat()}", name)
+    return d
+
+
+def epoch_text(value: Any, name: str = "orbit.epoch", *, error: type = MissionError) -> str:
+    """The canonical ISO-8601 text of an epoch in UTC, without offset: ``"2026-01-01T00:00:00"``."""
+    d = parse_epoch_utc(value, name, error=error).replace(tzinfo=None)
+    return d.isoformat(timespec="microseconds" if d.microsecond else "seconds")
+
+
+def check_tle(line1: Any, line2: Any, name: str = "orbit.tle"):
+    """The ``sgp4.api.Satrec`` of a two-line element set; MissionError naming ``name`` if the
+    lines are not strings, fail sgp4's format or checksum checks, or do not initialise."""
+    from sgp4 import io
+    from sgp4.api import Satrec
+    from sgp4.earth_gravity import wgs72
+
+    if not (isinstance(line1, str) and isinstance(line2, str)):
+        raise MissionError(f"{name}: expected the two lines of a TLE as strings, got {line1!r}, "
+                           f"{line2!r}", name)
+    try:
+        io.verify_checksum(line1, line2)
+        io.twoline2rv(line1, line2, wgs72)
+    except ValueError as exc:
+        raise MissionError(f"{name}: expected a valid two-line element set, sgp4 says: "
+                           f"{' '.join(str(exc).split())}; copy both lines exactly (69 characters "
+                           "each, with their checksums)", name) from None
+    sat = Satrec.twoline2rv(line1, line2)
+    if sat.error != 0:
+        raise MissionError(f"{name}: sgp4 could not initialise the elements (error {sat.error}); "
+                           "check the eccentricity and the mean motion of line 2", name)
+    return sat
 
 
 def check_inertia(J: Any, name: str = "inertia_kgm2") -> np.ndarray:
@@ -105,7 +166,8 @@ def check_inertia(J: Any, name: str = "inertia_kgm2") -> np.ndarray:
 
 @dataclass(frozen=True)
 class OrbitSpec:
-    """Circular orbit and tilted-dipole field model (thesis eq. (2.14); see docs/model.md).
+    """Circular orbit and tilted-dipole field model (thesis eq. (2.14); see docs/model.md), and
+    the real orbit that the IGRF field models follow (docs/field.md).
 
     Parameters
     ----------
@@ -124,6 +186,21 @@ class OrbitSpec:
     eta_deg : float
         Angle from the ascending node on the geographic equator to that on the geomagnetic
         equator [deg]; the simplified model (2.15) takes 0.
+    epoch : str
+        Epoch (UTC, ISO-8601, e.g. ``"2026-01-01T00:00:00"``): the origin of the times of the
+        real field models (:mod:`robustmag.environment`); stored in canonical form.
+    ltan_h : float or None
+        Local time of the ascending node at the epoch [h] in [0, 24) (18 = dawn--dusk); sets
+        the RAAN through the Sun's right ascension. Exclusive with ``raan_deg``.
+    raan_deg : float or None
+        Right ascension of the ascending node at the epoch [deg], ECI (true equator, mean
+        equinox of date). Neither given: 0.
+    arg_latitude_deg : float
+        Argument of latitude at the epoch [deg]; 0 (default): the epoch is at an ascending node.
+    tle : tuple of two str, or None
+        A two-line element set: the real orbit is then propagated by SGP4 from it (it sets the
+        node and the phase, so ``ltan_h``, ``raan_deg`` and ``arg_latitude_deg`` must be absent).
+        The periodic model (2.14) keeps ``altitude_km`` and ``xi_deg``.
     """
 
     altitude_km: float
@@ -133,6 +210,11 @@ class OrbitSpec:
     field_dipole_Wbm: float = 7.943e15
     xi_deg: float | None = None
     eta_deg: float = 0.0
+    epoch: str = DEFAULT_EPOCH
+    ltan_h: float | None = None
+    raan_deg: float | None = None
+    arg_latitude_deg: float = 0.0
+    tle: tuple[str, str] | None = None
 
     def __post_init__(self):
         set_ = object.__setattr__
@@ -148,6 +230,32 @@ class OrbitSpec:
         xi = self.inclination_deg if self.xi_deg is None else self.xi_deg
         set_(self, "xi_deg", _finite_float(xi, "orbit.xi_deg", lo=0.0, hi=180.0))
         set_(self, "eta_deg", _finite_float(self.eta_deg, "orbit.eta_deg"))
+        set_(self, "epoch", epoch_text(self.epoch, "orbit.epoch"))
+        if self.ltan_h is not None and self.raan_deg is not None:
+            raise MissionError(f"orbit.ltan_h: give ltan_h or raan_deg, not both (got ltan_h = "
+                               f"{self.ltan_h!r} and raan_deg = {self.raan_deg!r}); remove one",
+                               "orbit.ltan_h")
+        if self.ltan_h is not None:
+            set_(self, "ltan_h", _finite_float(self.ltan_h, "orbit.ltan_h", lo=0.0, hi=24.0))
+            if self.ltan_h == 24.0:
+                raise MissionError("orbit.ltan_h: expected a local time in [0, 24) h, got 24.0; "
+                                   "write 0.0", "orbit.ltan_h")
+        if self.raan_deg is not None:
+            set_(self, "raan_deg", _finite_float(self.raan_deg, "orbit.raan_deg", lo=-360.0,
+                                                 hi=360.0))
+        set_(self, "arg_latitude_deg", _finite_float(self.arg_latitude_deg, "orbit.arg_latitude_deg",
+                                                     lo=-360.0, hi=360.0))
+        if self.tle is not None:
+            if not isinstance(self.tle, (list, tuple)) or len(self.tle) != 2:
+                raise MissionError(f"orbit.tle: expected a list of the two lines of a TLE, got "
+                                   f"{self.tle!r}", "orbit.tle")
+            given = [k for k in ("ltan_h", "raan_deg") if getattr(self, k) is not None] \
+                + ["arg_latitude_deg"] * (self.arg_latitude_deg != 0.0)
+            if given:
+                raise MissionError(f"orbit.tle: the TLE sets the node and the phase of the orbit, "
+                                   f"so {given} must be absent; remove them or the TLE", "orbit.tle")
+            check_tle(self.tle[0], self.tle[1], "orbit.tle")
+            set_(self, "tle", (self.tle[0], self.tle[1]))
 
     @property
     def radius_m(self) -> float:
@@ -429,6 +537,35 @@ def check_weights(q: Any, name: str = "q") -> np.ndarray:
 
 
 @dataclass(frozen=True)
+class FieldSpec:
+    """Which geomagnetic field model the mission's field objects use (``[field]`` section).
+
+    Parameters
+    ----------
+    model : {"dipole", "tilted-dipole", "igrf"}
+        ``"dipole"`` (default): the package's periodic model (2.14) from ``[orbit]``
+        (``xi_deg``, ``eta_deg``, ``field_dipole_Wbm``), what every design and certificate
+        uses. ``"tilted-dipole"``: IGRF-14's degree-1 dipole rotating with the Earth, along the
+        real orbit. ``"igrf"``: IGRF-14 to ``degree`` along the real orbit.
+    degree : int
+        Largest spherical-harmonic degree of the ``"igrf"`` model, 1..13 (default 13).
+    """
+
+    model: str = "dipole"
+    degree: int = 13
+
+    def __post_init__(self):
+        if not isinstance(self.model, str) or self.model not in FIELD_MODELS:
+            raise MissionError(f"field.model: expected one of {FIELD_MODELS}, got {self.model!r}",
+                               "field.model")
+        d = self.degree
+        if isinstance(d, bool) or not isinstance(d, (int, np.integer)) or not 1 <= d <= 13:
+            raise MissionError(f"field.degree: expected an integer in [1, 13] (IGRF-14 stops at "
+                               f"degree 13), got {d!r}", "field.degree")
+        object.__setattr__(self, "degree", int(d))
+
+
+@dataclass(frozen=True)
 class Mission:
     """A complete mission description. Build it with :func:`load_mission` or from the specs."""
 
@@ -440,12 +577,14 @@ class Mission:
     x0: np.ndarray = field(default_factory=lambda: np.zeros(6))
     description: str = ""
     source: str = ""
+    field: FieldSpec = dataclasses.field(default_factory=FieldSpec)
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name:
             raise MissionError(f"name: expected a non-empty string, got {self.name!r}", "name")
         for attr, cls in (("orbit", OrbitSpec), ("spacecraft", SpacecraftSpec),
-                          ("magnetorquers", MagnetorquerSpec), ("controller", ControllerSpec)):
+                          ("magnetorquers", MagnetorquerSpec), ("controller", ControllerSpec),
+                          ("field", FieldSpec)):
             if not isinstance(getattr(self, attr), cls):
                 raise MissionError(f"{attr}: expected a {cls.__name__}", attr)
         object.__setattr__(self, "x0", _finite_array(self.x0, (6,), "initial_state.x0"))
@@ -468,6 +607,8 @@ class Mission:
                 return {f.name: conv(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
             if isinstance(obj, dict):
                 return {k: conv(v) for k, v in obj.items()}
+            if isinstance(obj, tuple):
+                return [conv(v) for v in obj]
             return obj
         return conv(self)
 
@@ -497,7 +638,7 @@ def mission_from_dict(data: dict, source: str = "") -> Mission:
     if not isinstance(data, dict):
         raise MissionError("expected a table of mission sections", "mission")
     top = _take(data, "mission", {"name", "description", "orbit", "spacecraft", "magnetorquers",
-                                  "controller", "initial_state"})
+                                  "controller", "initial_state", "field"})
     for sec in ("orbit", "spacecraft", "magnetorquers"):
         if sec not in top or not isinstance(top[sec], dict):
             raise MissionError(f"[{sec}]: missing section", sec)
@@ -530,25 +671,35 @@ def mission_from_dict(data: dict, source: str = "") -> Mission:
                "lmi"})
     ctrl = ControllerSpec(**c)
     init = _take(dict(top.get("initial_state", {})), "initial_state", {"x0"})
+    if not isinstance(top.get("field", {}), dict):
+        raise MissionError(f"[field]: expected a table (model = ..., degree = ...), got "
+                           f"{top['field']!r}", "field")
+    fs = FieldSpec(**_take(dict(top.get("field", {})), "field", {"model", "degree"}))
     return Mission(name=top.get("name", "mission"), orbit=orbit, spacecraft=sc, magnetorquers=mt,
                    controller=ctrl, x0=init.get("x0", np.zeros(6)),
-                   description=top.get("description", ""), source=source)
+                   description=top.get("description", ""), source=source, field=fs)
 
 
-def load_mission(name_or_path: str | Path | Mission) -> Mission:
+def load_mission(name_or_path: str | Path | Mission, field: str | None = None) -> Mission:
     """Load a mission: a shipped name (e.g. ``"goce"``) or the path of a TOML file.
 
     Parameters
     ----------
     name_or_path : str or Path or Mission
         Shipped mission name (see :func:`shipped_missions`) or path to a ``.toml`` file. A
-        :class:`Mission` is returned unchanged.
+        :class:`Mission` is returned unchanged (but for ``field``).
+    field : {"dipole", "tilted-dipole", "igrf"}, optional
+        Overrides the field model of the mission's ``[field]`` section (its ``degree`` is kept),
+        e.g. ``load_mission("goce", field="igrf")``.
 
     Raises
     ------
     MissionError
         If the file does not exist, is not valid TOML, or holds an invalid value (``field`` names it).
     """
+    if field is not None:                    # FieldSpec checks the model (MissionError "field.model")
+        m = load_mission(name_or_path)
+        return m.replace(field=dataclasses.replace(m.field, model=field))
     if isinstance(name_or_path, Mission):
         return name_or_path
     if not isinstance(name_or_path, (str, Path)):

@@ -1,6 +1,7 @@
 """Mission specs: loading, and a clear ValueError naming the field for every bad value."""
 
 import dataclasses
+import json
 import tomllib
 from pathlib import Path
 
@@ -144,3 +145,139 @@ def test_inertia_rule_q():
     from robustmag.mission import inertia_rule_q
     assert np.allclose(inertia_rule_q(np.diag([0.03, 0.035, 0.01])), [0.035 / 0.03, 1.0, 3.5])
     assert np.allclose(inertia_rule_q(np.eye(3)), [1.0, 1.0, 1.0])
+
+
+# --------------------------------------------------------------------------- real orbit and field
+
+# A published element set (the ISS, from sgp4's documentation) with valid checksums
+ISS_TLE = ["1 25544U 98067A   19343.69339541  .00001764  00000-0  38792-4 0  9991",
+           "2 25544  51.6439 211.2001 0007417  17.6667  85.6398 15.50103472202482"]
+
+
+def test_goce_real_orbit_and_thesis_dipole(goce):
+    o = goce.orbit
+    assert o.inclination_deg == 96.6 and o.ltan_h == 18.0 and o.raan_deg is None
+    assert o.epoch == "2026-01-01T00:00:00" and o.arg_latitude_deg == 0.0 and o.tle is None
+    # the periodic model (2.14) keeps the thesis's xi = 96 deg, eta = 0 (not the inclination)
+    assert o.xi_deg == 96.0 and o.eta_deg == 0.0
+    assert goce.field == rm.mission.FieldSpec("dipole", 13)
+    assert rm.DipoleField.from_mission(goce).xi_deg == 96.0
+
+
+def test_cubesat_is_sun_synchronous_at_10_30():
+    from robustmag.environment.orbit import sun_synchronous_inclination_deg
+    c = rm.load_mission("cubesat")
+    # 10:30 descending node = 22:30 ascending node
+    assert c.orbit.ltan_h == 22.5 and c.orbit.xi_deg == c.orbit.inclination_deg
+    i_ss = sun_synchronous_inclination_deg(c.orbit.radius_m, c.orbit.mu_earth_m3s2)
+    assert c.orbit.inclination_deg == pytest.approx(i_ss, abs=0.05)
+
+
+BAD_REAL = [
+    ("orbit.epoch", "2026-02-30T00:00:00", "ISO-8601"),
+    ("orbit.epoch", 2026, "ISO-8601"),
+    ("orbit.epoch", "1650-01-01T00:00:00", "year"),
+    ("orbit.ltan_h", 25.0, r"\[0.0, 24.0\]"),
+    ("orbit.ltan_h", 24.0, r"\[0, 24\)"),
+    ("orbit.ltan_h", "dusk", "number"),
+    ("orbit.arg_latitude_deg", float("inf"), "finite"),
+    ("orbit.tle", ["1 25544U", "2 25544"], "two-line"),
+    ("orbit.tle", "1 25544U 98067A", "two lines"),
+    ("orbit.tle", [1, 2], "strings"),
+    ("field.model", "wmm", "expected one of"),
+    ("field.degree", 14, r"\[1, 13\]"),
+    ("field.degree", 2.5, "integer"),
+    ("field.degree", True, "integer"),
+    ("field.colour", "red", "unknown field"),
+]
+
+
+@pytest.mark.parametrize("path,value,message", BAD_REAL, ids=[f"{p}={v}" for p, v, _ in BAD_REAL])
+def test_invalid_real_orbit_or_field_raises_naming_the_field(path, value, message):
+    d = goce_dict()
+    if path == "orbit.tle":
+        del d["orbit"]["ltan_h"]
+    d = _set(d, path, value)
+    with pytest.raises(rm.MissionError, match=message) as exc:
+        mission_from_dict(d)
+    assert exc.value.field.split(".")[0] == path.split(".")[0]
+    assert path.split(".")[1] in str(exc.value) or path.split(".")[1] in exc.value.field
+
+
+def test_node_given_twice_or_with_a_tle_raises():
+    d = goce_dict()
+    d["orbit"]["raan_deg"] = 10.0
+    with pytest.raises(rm.MissionError, match="not both") as exc:
+        mission_from_dict(d)
+    assert exc.value.field == "orbit.ltan_h"
+    d = goce_dict()
+    d["orbit"]["tle"] = ISS_TLE
+    with pytest.raises(rm.MissionError, match="ltan_h") as exc:
+        mission_from_dict(d)
+    assert exc.value.field == "orbit.tle"
+    del d["orbit"]["ltan_h"]
+    d["orbit"]["arg_latitude_deg"] = 30.0
+    with pytest.raises(rm.MissionError, match="arg_latitude_deg"):
+        mission_from_dict(d)
+
+
+def test_tle_and_raan_missions_load():
+    d = goce_dict()
+    del d["orbit"]["ltan_h"]
+    d["orbit"]["tle"] = ISS_TLE
+    m = mission_from_dict(d)
+    assert m.orbit.tle == tuple(ISS_TLE)
+    assert json.loads(json.dumps(m.to_dict()))["orbit"]["tle"] == ISS_TLE
+    bad = list(ISS_TLE)
+    bad[1] = bad[1][:-1] + "0"                                   # wrong checksum
+    d["orbit"]["tle"] = bad
+    with pytest.raises(rm.MissionError, match="checksum"):
+        mission_from_dict(d)
+    d = goce_dict()
+    del d["orbit"]["ltan_h"]
+    d["orbit"]["raan_deg"] = 100.0
+    assert mission_from_dict(d).orbit.raan_deg == 100.0
+
+
+def test_epoch_forms_are_canonical(tmp_path):
+    d = goce_dict()
+    d["orbit"]["epoch"] = "2026-01-01T01:00:00+01:00"
+    assert mission_from_dict(d).orbit.epoch == "2026-01-01T00:00:00"
+    text = (MISSIONS_DIR / "goce.toml").read_text().replace('epoch = "2026-01-01T00:00:00"',
+                                                            "epoch = 2026-01-01T00:00:00Z")
+    p = tmp_path / "g.toml"
+    p.write_text(text)                                           # a TOML date-time value
+    assert rm.load_mission(p).orbit.epoch == "2026-01-01T00:00:00"
+    assert rm.load_mission(p).orbit == rm.load_mission("goce").orbit
+    d = goce_dict()
+    for key in ("epoch", "ltan_h", "arg_latitude_deg"):
+        del d["orbit"][key]
+    del d["field"]
+    m = mission_from_dict(d)                                     # the defaults
+    assert (m.orbit.epoch, m.orbit.ltan_h, m.orbit.raan_deg) == ("2026-01-01T00:00:00", None, None)
+    assert m.field.model == "dipole" and m.field.degree == 13
+
+
+def test_load_mission_field_override(goce):
+    m = rm.load_mission("goce", field="igrf")
+    assert m.field.model == "igrf" and m.field.degree == 13
+    assert m.orbit == goce.orbit and m.digest() != goce.digest()
+    assert rm.load_mission(m, field="tilted-dipole").field.model == "tilted-dipole"
+    assert rm.load_mission(goce) is goce
+    for bad in ("IGRF", 13, "wmm"):
+        with pytest.raises(rm.MissionError, match="field") as exc:
+            rm.load_mission("goce", field=bad)
+        assert exc.value.field == "field.model"
+    with pytest.raises(TypeError):
+        rm.load_mission("goce", not_an_option=1)
+
+
+def test_to_dict_and_digest_include_the_new_fields(goce):
+    d = goce.to_dict()
+    assert d["field"] == {"model": "dipole", "degree": 13}
+    assert d["orbit"]["ltan_h"] == 18.0 and d["orbit"]["epoch"] == "2026-01-01T00:00:00"
+    json.dumps(d)
+    later = goce.replace(orbit=dataclasses.replace(goce.orbit, epoch="2026-06-01T00:00:00"))
+    assert later.digest() != goce.digest()
+    with pytest.raises(rm.MissionError, match="FieldSpec"):
+        goce.replace(field={"model": "igrf"})

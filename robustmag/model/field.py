@@ -1,11 +1,30 @@
-"""Tilted-dipole geomagnetic field along a circular orbit, in orbit axes (LORF).
+"""Geomagnetic field models of the loop, in orbit axes (LORF).
 
-Thesis eq. (2.14) (Introzzi 2010, see docs/references.md); theory: docs/model.md.
+* :class:`DipoleField` -- the package's periodic model: a tilted dipole along a circular orbit,
+  thesis eq. (2.14) (Introzzi 2010, see docs/references.md); theory: docs/model.md.
+* :class:`~robustmag.environment.fields.TiltedDipoleField`,
+  :class:`~robustmag.environment.fields.IGRFField` -- IGRF-14 (degree 1, or to degree 13) along
+  the mission's real orbit, not periodic; theory: docs/field.md.
+
+:func:`field_for` picks one from the mission's ``[field]`` section, :func:`field_along_orbit`
+evaluates it, and :func:`fit_dipole_parameters` fits the periodic model (2.14) to any field over
+one orbit.
 """
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
+
 import numpy as np
+
+from ..environment.fields import IGRFField, TabulatedField, TiltedDipoleField
+from ..errors import InputError
+from ..mission import FIELD_MODELS
+
+__all__ = ["DipoleField", "DipoleFit", "IGRFField", "TabulatedField", "TiltedDipoleField",
+           "field_along_orbit", "field_for", "field_orbit", "fit_dipole_parameters",
+           "mission_field"]
 
 
 def field_orbit(t, rate_rad_s: float, strength_T: float, xi_deg: float, eta_deg: float = 0.0) -> np.ndarray:
@@ -67,6 +86,7 @@ class DipoleField:
     """
 
     name = "dipole"
+    periodic = True
 
     def __init__(self, rate_rad_s: float, strength_T: float, xi_deg: float, eta_deg: float = 0.0):
         self.rate_rad_s = float(rate_rad_s)
@@ -120,3 +140,171 @@ class DipoleField:
     def __repr__(self) -> str:
         return (f"DipoleField(xi_deg={self.xi_deg:g}, eta_deg={self.eta_deg:g}, "
                 f"strength_T={self.strength_T:.4g}, period_s={self.period_s:.6g})")
+
+
+# --------------------------------------------------------------------------- the mission's field
+
+def field_for(mission, model: str | None = None):
+    """The field object of a mission, per its ``[field]`` section (or ``model``).
+
+    Parameters
+    ----------
+    mission : Mission
+        The mission.
+    model : {"dipole", "tilted-dipole", "igrf"}, optional
+        Overrides ``mission.field.model``.
+
+    Returns
+    -------
+    DipoleField or TiltedDipoleField or IGRFField
+        ``"dipole"``: the periodic model (2.14) of ``[orbit]`` (time from an ascending node);
+        ``"tilted-dipole"``: IGRF-14's dipole along the real orbit; ``"igrf"``: IGRF-14 to
+        ``mission.field.degree`` along the real orbit (times from the mission's epoch).
+    """
+    if not (hasattr(mission, "orbit") and hasattr(mission, "field")):
+        raise InputError(f"mission: expected a robustmag Mission, got {type(mission).__name__}",
+                         "mission")
+    m = mission.field.model if model is None else model
+    if not isinstance(m, str) or m not in FIELD_MODELS:
+        raise InputError(f"model: expected one of {FIELD_MODELS} or None (the mission's), got "
+                         f"{m!r}", "model")
+    if m == "dipole":
+        return DipoleField.from_mission(mission)
+    if m == "tilted-dipole":
+        return TiltedDipoleField(mission)
+    return IGRFField(mission, degree=mission.field.degree)
+
+
+def field_along_orbit(mission, t, *, model: str | None = None) -> np.ndarray:
+    """The mission's field along its orbit, in orbit axes [T].
+
+    Parameters
+    ----------
+    mission : Mission
+        The mission; its ``[field]`` section picks the model (see :func:`field_for`).
+    t : float or array_like
+        Times [s] from the mission's epoch (flattened).
+    model : {"dipole", "tilted-dipole", "igrf"}, optional
+        Overrides the mission's model.
+
+    Returns
+    -------
+    ndarray (n, 3)
+        b(t) [T], orbit axes (x along track, y opposite the orbit normal, z nadir).
+
+    Notes
+    -----
+    The periodic model (2.14) counts time from an ascending node; it is shifted here by the
+    epoch's argument of latitude (``t + u0 / omega0``), so that all models share the time axis.
+    """
+    tt = np.atleast_1d(np.asarray(t, dtype=float)).ravel()
+    if not np.all(np.isfinite(tt)):
+        raise InputError("t: expected finite times [s from the epoch], got NaN or inf", "t")
+    fld = field_for(mission, model)
+    if isinstance(fld, DipoleField):
+        tt = tt + math.radians(mission.orbit.arg_latitude_deg) / mission.orbit.rate_rad_s
+    return np.asarray(fld(tt)).reshape(-1, 3)
+
+
+@dataclass(frozen=True)
+class DipoleFit:
+    """Least-squares fit of the periodic dipole model (2.14) to a field over one orbit.
+
+    Attributes
+    ----------
+    xi_deg, eta_deg : float
+        Effective inclination to the geomagnetic equator [deg] in [0, 180] and node offset
+        [deg] in (-180, 180].
+    strength_T : float
+        Effective ``mu_m / a0^3`` [T].
+    rate_rad_s : float
+        ``2 pi / period_s`` [rad/s].
+    t0_s, period_s : float
+        Start [s, the field's time] and length [s] of the fitted orbit.
+    rms_residual_T : float
+        RMS over the samples of ``|b - b_fit|`` [T].
+    relative_residual : float
+        ``rms_residual_T`` over the RMS of ``|b|``.
+    samples : int
+        Number of samples.
+    """
+
+    xi_deg: float
+    eta_deg: float
+    strength_T: float
+    rate_rad_s: float
+    t0_s: float
+    period_s: float
+    rms_residual_T: float
+    relative_residual: float
+    samples: int
+
+    def field(self) -> DipoleField:
+        """The fitted model as a :class:`DipoleField` on the fitted field's time axis."""
+        return DipoleField(self.rate_rad_s, self.strength_T, self.xi_deg, self.eta_deg)
+
+    def to_dict(self) -> dict:
+        return {k: getattr(self, k) for k in self.__dataclass_fields__}
+
+
+def fit_dipole_parameters(field, t0: float, period: float, *, samples: int = 360) -> DipoleFit:
+    """Fit the periodic dipole model (2.14) to a field over one orbit (least squares).
+
+    Parameters
+    ----------
+    field : callable
+        A field object: ``field(t) -> (..., 3)`` [T] in orbit axes at times ``t`` [s].
+    t0 : float
+        Start of the orbit [s, on the field's time axis].
+    period : float
+        Orbit period [s]; the model's rate is ``2 pi / period``.
+    samples : int
+        Equally spaced samples over ``[t0, t0 + period)`` (default 360, at least 8).
+
+    Returns
+    -------
+    DipoleFit
+        Effective ``xi_deg``, ``eta_deg``, ``strength_T`` and the residual.
+
+    Notes
+    -----
+    With ``A = s sin(xi) cos(eta)``, ``B = s sin(xi) sin(eta)`` and ``C = -s cos(xi)`` the model
+    ``b = [A cos wt + B sin wt, C, 2 (A sin wt - B cos wt)]`` is linear, so the least-squares
+    problem over ``(s, xi, eta)`` is solved exactly by linear least squares in ``(A, B, C)``
+    (the map is one-to-one for s > 0, xi in (0, 180)): ``s sin xi = hypot(A, B)``,
+    ``eta = atan2(B, A)``, ``s = hypot(A, B, C)``, ``xi = atan2(hypot(A, B), -C)``. The time
+    ``t`` is the field's own (for the mission's fields: seconds from the epoch), so ``eta``
+    includes the orbit's phase at ``t = 0``.
+    """
+    for name, v in (("t0", t0), ("period", period)):
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) \
+                or not math.isfinite(v):
+            raise InputError(f"{name}: expected a finite number [s], got {v!r}", name)
+    if period <= 0:
+        raise InputError(f"period: expected a positive orbit period [s], got {period!r}", "period")
+    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 8:
+        raise InputError(f"samples: expected an integer >= 8, got {samples!r}", "samples")
+    if not callable(field):
+        raise InputError(f"field: expected a field object b(t) -> (..., 3), got "
+                         f"{type(field).__name__}", "field")
+    t = float(t0) + float(period) * np.arange(int(samples)) / int(samples)
+    b = np.asarray(field(t), dtype=float).reshape(-1, 3)
+    if b.shape != (t.size, 3) or not np.all(np.isfinite(b)):
+        raise InputError(f"field: expected finite values of shape ({t.size}, 3) [T], got shape "
+                         f"{b.shape}", "field")
+    w = 2 * math.pi / float(period)
+    c, s = np.cos(w * t), np.sin(w * t)
+    z = np.zeros_like(t)
+    design = np.concatenate([np.stack([c, s, z], axis=1), np.stack([z, z, z + 1.0], axis=1),
+                             np.stack([2 * s, -2 * c, z], axis=1)])
+    (A, B, C), *_ = np.linalg.lstsq(design, np.concatenate([b[:, 0], b[:, 1], b[:, 2]]), rcond=None)
+    S = math.hypot(A, B)
+    strength = math.hypot(S, C)
+    xi = math.degrees(math.atan2(S, -C))
+    eta = math.degrees(math.atan2(B, A))
+    fit = field_orbit(t, w, strength, xi, eta)
+    rms = float(np.sqrt(np.mean(np.sum((b - fit) ** 2, axis=1))))
+    ref = float(np.sqrt(np.mean(np.sum(b ** 2, axis=1))))
+    return DipoleFit(xi_deg=xi, eta_deg=eta, strength_T=strength, rate_rad_s=w, t0_s=float(t0),
+                     period_s=float(period), rms_residual_T=rms,
+                     relative_residual=rms / ref if ref > 0 else math.inf, samples=int(samples))
