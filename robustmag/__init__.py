@@ -23,7 +23,7 @@ _LAZY = {
     # mission
     "ControllerSpec": "mission", "InertiaBox": "mission", "MagnetorquerSpec": "mission",
     "Mission": "mission", "OrbitSpec": "mission", "SpacecraftSpec": "mission",
-    "load_mission": "mission", "shipped_missions": "mission",
+    "load_mission": "mission", "shipped_missions": "mission", "FieldSpec": "mission",
     # generic periodic kernels
     "floquet_exponents": "periodic.floquet", "floquet_multipliers": "periodic.floquet",
     "periodic_lqr": "periodic.riccati",
@@ -32,10 +32,16 @@ _LAZY = {
     "saturate": "model.allocation", "weighted_projection": "model.allocation",
     "gamma_bar": "model.averaging", "linearize": "model.dynamics",
     "DipoleField": "model.field", "field_orbit": "model.field", "PeriodicLoop": "model.loop",
+    "IGRFField": "model.field", "TiltedDipoleField": "model.field", "TabulatedField": "model.field",
+    "field_along_orbit": "model.field", "field_for": "model.field",
+    "fit_dipole_parameters": "model.field", "DipoleFit": "model.field",
+    "field_family": "model.field_family", "FieldFamily": "model.field_family",
     # design
     "Design": "design.common", "load_design": "design.files", "shipped_designs": "design.files",
     "averaged_model": "design.lqr", "design_lqr": "design.lqr", "design_wood_chen": "design.lqr",
     "design_lmi": "design.lmi", "design_periodic_lqr": "design.periodic_lqr",
+    "joint_spectral_radius_bounds": "design.jsr", "JSRBounds": "design.jsr",
+    "performance_bound": "design.bound", "PerformanceBound": "design.bound",
     # certify, simulation
     "simulate": "simulation.api", "SteadyState": "simulation.linear",
     "steady_state": "simulation.linear", "MonteCarloResult": "simulation.montecarlo",
@@ -43,6 +49,7 @@ _LAZY = {
     # workflows
     "iterate_q1": "workflows.q1", "search_design": "workflows.search",
     "evaluate_gain": "workflows.tuning", "tune_gain": "workflows.tuning",
+    "joint_spectral_radius": "workflows.real_field", "RealFieldJSR": "workflows.real_field",
 }
 
 __all__ = sorted([*_LAZY, "Certificate", "certify", "InfeasibleDesign", "InputError", "MissionError", "RobustmagError",

@@ -45,6 +45,7 @@ from ..errors import InfeasibleDesign, InputError, SolverFailure, VerificationEr
 from .. import validate
 from ..mission import load_mission
 from .common import Design
+from .periodic_lmi import design_periodic_lmi
 from .lmi_formulations import (FIELD_SAMPLES_PER_ORBIT, LMIProblem, LMISolution,  # noqa: F401
                                build_problem, field_bounds, fluctuation_matrix, lmi_problem)
 from .lmi_options import (A_REF_RAD, AVERAGED_ONLY, DEFAULTS, LOOPS, OBJECTIVES,  # noqa: F401
@@ -55,6 +56,9 @@ __all__ = ["AVERAGED_ONLY", "DEFAULTS", "LMIProblem", "LMISolution", "LOOPS", "O
            "PERFORMANCE_AT", "PERIODIC_ONLY", "SOLVERS", "VERTEX_SETS", "design_lmi",
            "field_bounds", "fluctuation_matrix", "lmi_problem"]
 
+
+GAIN_STRUCTURES = ("constant", "periodic")
+"""``gains=`` of :func:`design_lmi`: one constant gain, or N orbit-phase-scheduled gains."""
 
 _RELAX_HINTS = {
     "gain": "the dipole budget (raise dipole_limit_Am2 or shrink excursion, or pass "
@@ -95,8 +99,17 @@ def design_lmi(mission, *, q=None, gamma_bar=None, objective=None, decay_rate_w0
                max_natural_freq_w0=None, min_damping=None, dipole_limit_Am2=None, excursion=None,
                angle_weights=None, control_weight=None, fluctuation_weight=None, lq_W=None, lq_R=None,
                x0=None, vertices=None, performance_at=None, loop=None, phases=None, dilation=None,
-               solver=None, margin=None, gain_factors=None, diagnose: bool = True) -> Design:
+               solver=None, margin=None, gain_factors=None, diagnose: bool = True, gains=None,
+               gain_input=None, fields=None) -> Design:
     """Robust state feedback from LMIs over the inertia polytope (theory: docs/designs.md).
+
+    ``gains="periodic"`` selects the **robust periodic LMI**: orbit-phase-scheduled gains over
+    the box vertices and the nominal inertia, one slack per phase
+    (:func:`robustmag.design.periodic_lmi.design_periodic_lmi`, which documents its options:
+    ``phases``, ``decay_rate_w0``, ``angle_weights``, ``control_weight``, ``vertices``,
+    ``gain_input``, ``q``, ``solver``, ``margin``, ``fields``; the mission's ``[controller.lmi]``
+    record, which describes the constant-gain synthesis, is not used). The default
+    ``gains="constant"`` is the constant-gain synthesis below.
 
     A pure LMI synthesis: the returned gain is the verified LMI gain (``kind="lmi"``). Every
     keyword left as None takes its value from ``mission.controller.lmi`` (the mission's recorded
@@ -259,6 +272,27 @@ def design_lmi(mission, *, q=None, gamma_bar=None, objective=None, decay_rate_w0
     """
     t0 = time.perf_counter()
     _reject_gain_factors(gain_factors)
+    gains = "constant" if gains is None else validate.choice(gains, GAIN_STRUCTURES, "gains")
+    if gains == "periodic":
+        constant_only = {"gamma_bar": gamma_bar, "objective": objective,
+                         "max_natural_freq_w0": max_natural_freq_w0, "min_damping": min_damping,
+                         "dipole_limit_Am2": dipole_limit_Am2, "excursion": excursion,
+                         "fluctuation_weight": fluctuation_weight, "lq_W": lq_W, "lq_R": lq_R,
+                         "x0": x0, "performance_at": performance_at, "loop": loop,
+                         "dilation": dilation}
+        bad = sorted(k for k, v in constant_only.items() if v is not None)
+        if bad:
+            raise InputError(f"{bad[0]}: an option of the constant-gain LMI; gains='periodic' takes "
+                             "phases, decay_rate_w0, angle_weights, control_weight, vertices, "
+                             "gain_input, q, solver, margin, fields", bad[0])
+        return design_periodic_lmi(mission, phases=phases, decay_rate_w0=decay_rate_w0,
+                                   angle_weights=angle_weights, control_weight=control_weight,
+                                   vertices=vertices, gain_input=gain_input, q=q, solver=solver,
+                                   margin=margin, fields=fields)
+    for name, value in (("gain_input", gain_input), ("fields", fields)):
+        if value is not None:
+            raise InputError(f"{name}: only for gains='periodic' (the constant-gain LMI commands "
+                             "the torque through the projection in the mission's field)", name)
     mission = load_mission(mission)
     options = resolve_options(mission, {
         "q": q, "gamma_bar": gamma_bar, "objective": objective, "decay_rate_w0": decay_rate_w0,

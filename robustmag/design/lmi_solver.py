@@ -6,11 +6,14 @@ solver's status: only ``"optimal"`` with a solution gives an
 :class:`~robustmag.design.lmi_formulations.LMISolution`; an infeasible status raises
 :class:`~robustmag.errors.InfeasibleDesign`, anything else :class:`~robustmag.errors.SolverFailure`
 (both with ``.status`` and ``.solver``). A returned solution is still only trusted after the
-numpy re-verification (:mod:`robustmag.design.lmi_verify`).
+numpy re-verification (:mod:`robustmag.design.lmi_verify`). :func:`cqlf_problem` and
+:func:`solve_conic` do the same for the common quadratic Lyapunov function of
+:mod:`robustmag.design.jsr` (same tolerances, same status mapping).
 """
 
 from __future__ import annotations
 
+import math
 import time
 import warnings
 
@@ -125,9 +128,216 @@ def solve(prob, groups=None, objective: bool = True) -> LMISolution:
                        status=status, solver=prob.solver, solve_time_s=dt)
 
 
+def cqlf_problem(matrices, cond_max: float):
+    """``max t`` s.t. ``g2 P - M_iᵀ P M_i ⪰ t I`` (every i), ``trace P = 1``,
+    ``P ⪰ I / cond_max`` (so ``cond P <= cond_max``; the trace keeps every number O(1)).
+
+    Returns ``(problem, P, t, g2)``: the cvxpy problem, its variables and the parameter ``g2``
+    (the trial ``γ²``, set before each solve; the problem is compiled once).
+    """
+    import cvxpy as cp
+    n = matrices.shape[-1]
+    eye = np.eye(n)
+    P = cp.Variable((n, n), symmetric=True)
+    t = cp.Variable()
+    g2 = cp.Parameter(nonneg=True)
+    cons = [P >> eye / float(cond_max), cp.trace(P) == 1]
+    for M in matrices:
+        S = g2 * P - cp.Constant(M.T) @ P @ cp.Constant(M)
+        cons.append(0.5 * (S + S.T) - t * eye >> 0)
+    return cp.Problem(cp.Maximize(t), cons), P, t, g2
+
+
+def solve_conic(problem, solver: str) -> tuple[str, float, str]:
+    """Solve a cvxpy ``problem`` with ``solver`` at :data:`SOLVER_OPTIONS`; never raises.
+
+    Returns
+    -------
+    status : str
+        ``"optimal"``, ``"infeasible"`` (either infeasible status), ``"error"`` (the solver
+        raised) or the solver's other status. Only ``"optimal"`` may be used, and then only
+        after a numpy re-check of the values.
+    solve_time_s : float
+        Wall time of the solve [s].
+    note : str
+        The solver's error or warnings ("" if none).
+    """
+    import cvxpy as cp
+    t0 = time.perf_counter()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            problem.solve(solver=solver, **SOLVER_OPTIONS[solver])
+        except cp.error.SolverError as exc:
+            return "error", time.perf_counter() - t0, str(exc)
+    status = str(problem.status)
+    note = "; ".join(str(w.message) for w in caught)
+    return ("infeasible" if status in INFEASIBLE_STATUSES else status,
+            time.perf_counter() - t0, note)
+
+
 def _variables(v):
     for k, x in v.items():
         if k == "P":
             yield from (y for row in x for y in row)
         else:
             yield x
+
+
+def solve_periodic_gains_cvxpy(prob) -> dict:
+    """Solve the robust periodic LMI of :mod:`robustmag.design.periodic_lmi` (minimise gamma^2).
+
+    Returns the numerical values (``H``, ``Y``: (N, ...), ``P``: (points, N, 6, 6), ``g``,
+    ``K_hat`` (N, 3, 6)) with the compile and solve times; raises like :func:`solve` on any status
+    but ``"optimal"``. The problem is compiled with cvxpy's SciPy canonicalisation backend (several
+    times faster than the default on thousands of small PSD blocks).
+    """
+    import cvxpy as cp
+    N = prob.phases
+    t0 = time.perf_counter()
+    v = {"H": [cp.Variable((6, 6)) for _ in range(N)],
+         "Y": [cp.Variable((3, 6)) for _ in range(N)],
+         "P": [[cp.Variable((6, 6), symmetric=True) for _ in range(N)] for _ in prob.points],
+         "g": cp.Variable(nonneg=True)}
+    cons = [M >> prob.margin * np.eye(M.shape[0]) for _n, _k, M in prob.constraint_matrices(v, bmat=bmat)]
+    problem = cp.Problem(cp.Minimize(v["g"]), cons)
+    other = "SCS" if prob.solver == "CLARABEL" else "CLARABEL"
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            t1 = time.perf_counter()
+            problem.solve(solver=prob.solver, canon_backend=cp.SCIPY_CANON_BACKEND,
+                          **SOLVER_OPTIONS[prob.solver])
+        except cp.error.SolverError as exc:
+            raise SolverFailure(f"{prob.solver} failed on the periodic LMI ({exc}); try "
+                                f"solver='{other}'", "error", prob.solver) from None
+    t2 = time.perf_counter()
+    status = str(problem.status)
+    if status in INFEASIBLE_STATUSES:
+        raise InfeasibleDesign(
+            f"periodic LMI infeasible ({status}, {prob.solver}) at {len(prob.points)} design points "
+            f"with decay_rate_w0={prob.params['decay_rate_w0']}, phases={N}: lower decay_rate_w0 or "
+            "raise phases", status, prob.solver)
+    if status != "optimal":
+        note = "; ".join(str(w.message) for w in caught)
+        raise SolverFailure(f"{prob.solver} returned status {status!r} on the periodic LMI (only "
+                            f"'optimal' is accepted){'; ' + note if note else ''}; try "
+                            f"solver='{other}'", status, prob.solver)
+    val = lambda x: np.array(x.value, dtype=float)  # noqa: E731
+    if v["g"].value is None or any(x.value is None for x in v["H"] + v["Y"]):
+        raise SolverFailure(f"{prob.solver} reported 'optimal' without a solution",
+                            "no solution", prob.solver)
+    H = np.array([val(x) for x in v["H"]])
+    Y = np.array([val(x) for x in v["Y"]])
+    P = np.array([[val(x) for x in row] for row in v["P"]])
+    K_hat = np.linalg.solve(np.swapaxes(H, 1, 2), np.swapaxes(Y, 1, 2)).swapaxes(1, 2)
+    stats = problem.solver_stats
+    solve_s = float(stats.solve_time) if stats is not None and stats.solve_time else math.nan
+    compile_s = getattr(problem, "compilation_time", None)
+    compile_s = (t1 - t0) + (float(compile_s) if compile_s is not None else t2 - t1 - solve_s)
+    return {"H": H, "Y": Y, "P": P, "g": float(v["g"].value), "K_hat": K_hat, "status": status,
+            "compile_time_s": compile_s, "solve_time_s": solve_s, "total_time_s": t2 - t0}
+
+
+def _svec_index(n):
+    """Row/column indices of Clarabel's PSD-triangle vectorisation (upper triangle, by columns)
+    and the sqrt(2) scale of the off-diagonal entries."""
+    rows, cols = np.triu_indices(n)
+    order = np.lexsort((rows, cols))               # column-major: by column, then row
+    rows, cols = rows[order], cols[order]
+    return rows, cols, np.where(rows == cols, 1.0, math.sqrt(2.0))
+
+
+def solve_periodic_gains(prob) -> dict:
+    """Solve the robust periodic LMI by assembling Clarabel's conic data directly.
+
+    Each LMI is affine in its local decision variables (``gamma^2``, ``H_k``, ``Y_k``,
+    ``P_p,k``, ``P_p,k+1``): its coefficients are the LMI evaluated (by
+    :meth:`~robustmag.design.periodic_lmi.PeriodicGainProblem.lmi_numeric`, the code of the numpy
+    re-verification) at the zero point and at the unit vectors. cvxpy canonicalises these
+    thousands of small blocks at ~0.1 s each; this route builds them in well under a second.
+    Same status rules as :func:`solve`.
+    """
+    import clarabel
+    import scipy.sparse as sp
+    t0 = time.perf_counter()
+    N, npts = prob.phases, len(prob.points)
+    iu = np.triu_indices(6)
+    nsym = len(iu[0])
+    off_H, off_Y = 1, 1 + 36 * N
+    off_P = off_Y + 18 * N
+    nvar = off_P + nsym * N * npts
+    # local basis: g, H (36), Y (18), P_k (21), P_k+1 (21); row 0 = the zero point
+    nloc = 1 + 36 + 18 + 2 * nsym
+    Bz = nloc + 1
+    H = np.zeros((Bz, 6, 6)); Y = np.zeros((Bz, 3, 6))
+    Pk = np.zeros((Bz, 6, 6)); Pn = np.zeros((Bz, 6, 6)); g = np.zeros(Bz)
+    r = 1
+    g[r] = 1.0; r += 1
+    for a in range(36):
+        H[r, a // 6, a % 6] = 1.0; r += 1
+    for a in range(18):
+        Y[r, a // 6, a % 6] = 1.0; r += 1
+    for target in (Pk, Pn):
+        for a, b in zip(*iu):
+            target[r, a, b] = target[r, b, a] = 1.0; r += 1
+    rows, cols, scale = _svec_index(prob.lmi_numeric(0, 0, H[:1], Y[:1], Pk[:1], Pn[:1], g[:1]).shape[1])
+    A_rows, A_cols, A_vals, b_parts, cones = [], [], [], [], []
+    row0 = 0
+    for p in range(npts):
+        for k in range(N):
+            M = prob.lmi_numeric(p, k, H, Y, Pk, Pn, g)
+            sv = M[:, rows, cols] * scale                     # (Bz, nsvec)
+            const = sv[0]
+            coef = sv[1:] - const                             # (nloc, nsvec)
+            gidx = np.concatenate([
+                [0], off_H + 36 * k + np.arange(36), off_Y + 18 * k + np.arange(18),
+                off_P + nsym * (p * N + k) + np.arange(nsym),
+                off_P + nsym * (p * N + (k + 1) % N) + np.arange(nsym)])
+            li, si = np.nonzero(coef)
+            A_rows.append(row0 + si); A_cols.append(gidx[li]); A_vals.append(-coef[li, si])
+            n = M.shape[1]
+            b_parts.append(const - prob.margin * (np.eye(n)[rows, cols] * scale))
+            cones.append(clarabel.PSDTriangleConeT(n))
+            row0 += len(rows)
+    # gamma^2 >= 0
+    A_rows.append(np.array([row0])); A_cols.append(np.array([0])); A_vals.append(np.array([-1.0]))
+    b_parts.append(np.zeros(1)); cones.append(clarabel.NonnegativeConeT(1)); row0 += 1
+    A = sp.csc_matrix((np.concatenate(A_vals), (np.concatenate(A_rows), np.concatenate(A_cols))),
+                      shape=(row0, nvar))
+    b = np.concatenate(b_parts)
+    q = np.zeros(nvar); q[0] = 1.0
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    opts = SOLVER_OPTIONS["CLARABEL"]
+    settings.tol_gap_abs, settings.tol_gap_rel = opts["tol_gap_abs"], opts["tol_gap_rel"]
+    settings.tol_feas, settings.max_iter = opts["tol_feas"], opts["max_iter"]
+    t1 = time.perf_counter()
+    solver = clarabel.DefaultSolver(sp.csc_matrix((nvar, nvar)), q, A, b, cones, settings)
+    res = solver.solve()
+    t2 = time.perf_counter()
+    status = str(res.status)
+    if "Infeasible" in status:
+        raise InfeasibleDesign(
+            f"periodic LMI infeasible ({status}, CLARABEL) at {npts} design points with "
+            f"decay_rate_w0={prob.params['decay_rate_w0']}, phases={N}: lower decay_rate_w0 or "
+            "raise phases", status, "CLARABEL")
+    if status != "Solved":
+        raise SolverFailure(f"CLARABEL returned status {status!r} on the periodic LMI (only "
+                            "'Solved' is accepted); try solve(route='cvxpy') with solver='SCS'",
+                            status, "CLARABEL")
+    x = np.asarray(res.x, dtype=float)
+    if not np.all(np.isfinite(x)):
+        raise SolverFailure("CLARABEL reported 'Solved' without a finite solution", "no solution",
+                            "CLARABEL")
+    Hs = x[off_H:off_Y].reshape(N, 6, 6)
+    Ys = x[off_Y:off_P].reshape(N, 3, 6)
+    Pv = x[off_P:].reshape(npts, N, nsym)
+    Ps = np.zeros((npts, N, 6, 6))
+    Ps[..., iu[0], iu[1]] = Pv
+    Ps[..., iu[1], iu[0]] = Pv
+    K_hat = np.linalg.solve(np.swapaxes(Hs, 1, 2), np.swapaxes(Ys, 1, 2)).swapaxes(1, 2)
+    return {"H": Hs, "Y": Ys, "P": Ps, "g": float(x[0]), "K_hat": K_hat, "status": "optimal",
+            "solver_status": status, "compile_time_s": t1 - t0, "solve_time_s": t2 - t1,
+            "total_time_s": t2 - t0, "iterations": int(res.iterations), "rows": int(row0),
+            "variables": int(nvar), "nonzeros": int(A.nnz)}
