@@ -8,10 +8,16 @@ an independent straightforward implementation of the same model (matrix products
 np.linalg.solve, robustmag's allocation functions). It is timed on a few inertias and scaled to
 the whole batch; the metric differences between the two routes on that subset are reported.
 
+With ``--dask-workers N`` the same Monte Carlo also runs as dask tasks on a local cluster of N
+worker processes (``scheduler="local"``); its time (cluster start-up separate) and whether its
+results are identical to the serial run are reported.
+
 Usage::
 
     python benchmarks/monte_carlo.py     # 500 samples + 32 vertices + nominal, 10 orbits; naive: 3 x 1 orbit
     python benchmarks/monte_carlo.py --samples 50 --naive-samples 1 --naive-orbits 1   # quick
+    python benchmarks/monte_carlo.py --design goce-tuned --orbits 16 --naive-samples 0 \
+        --numpy-engine-orbits 0 --dask-workers 2         # 16 orbits, serial against dask
 
 Never a timed assertion: the numbers depend on the machine (and on its load, reported).
 """
@@ -116,10 +122,17 @@ def main(argv=None):
     ap.add_argument("--numpy-engine-orbits", type=float, default=0.2,
                     help="orbits of a timing of the numpy engine on the whole batch (0: skip)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--design", default=None,
+                    help="shipped design name (e.g. goce-tuned); default the thesis's LQR q1 = 13")
+    ap.add_argument("--epochs", type=int, default=1, help="start epochs spread over one day")
+    ap.add_argument("--chunk", type=int, default=128, help="runs per batch (and per dask task)")
+    ap.add_argument("--dask-workers", type=int, default=0,
+                    help="also run on a dask LocalCluster of this many worker processes (0: skip)")
     args = ap.parse_args(argv)
 
     mission = rm.load_mission("goce")
-    design = rm.design_lqr(mission, q=(13, 1, 1), gamma_bar="corrected")
+    design = (rm.design_lqr(mission, q=(13, 1, 1), gamma_bar="corrected") if args.design is None
+              else rm.load_design(args.design))
     m0 = mission.spacecraft.residual_dipole_Am2
 
     t = time.perf_counter()
@@ -127,10 +140,24 @@ def main(argv=None):
     warmup = time.perf_counter() - t
 
     t = time.perf_counter()
-    mc = monte_carlo(mission, design, samples=args.samples, orbits=args.orbits, seed=args.seed,
-                     include_vertices=not args.no_vertices, progress=False)
+    mc_kw = dict(samples=args.samples, orbits=args.orbits, seed=args.seed, epochs=args.epochs,
+                 include_vertices=not args.no_vertices, progress=False, chunk=args.chunk)
+    mc = monte_carlo(mission, design, **mc_kw)
     batched = time.perf_counter() - t
     n_runs = mc.n_runs
+
+    dask_run = None
+    if args.dask_workers > 0:
+        t = time.perf_counter()
+        mcd = monte_carlo(mission, design, scheduler="local", n_workers=args.dask_workers, **mc_kw)
+        total = time.perf_counter() - t
+        same = (all(np.array_equal(mc.metrics[k], mcd.metrics[k]) for k in mc.metrics)
+                and mc.worst_index == mcd.worst_index and np.array_equal(mc.worst.x, mcd.worst.x)
+                and mc.summary == mcd.summary)
+        dask_run = {"workers": args.dask_workers, "processes": True, "tasks": -(-n_runs // args.chunk),
+                    "total_s": round(total, 3), "cluster_startup_s":
+                    round(mcd.inputs["execution"]["startup_s"], 3),
+                    "simulations_s": round(mcd.runtime_s, 3), "identical_to_serial": bool(same)}
 
     numpy_engine = None
     if args.numpy_engine_orbits > 0:
@@ -142,16 +169,16 @@ def main(argv=None):
                         "estimated_total_s": dt * args.orbits / args.numpy_engine_orbits}
 
     naive_orbits = args.naive_orbits
-    idx = [mc.labels.index(f"sample {k}") if args.samples > k else k + 1
-           for k in range(args.naive_samples)]
+    idx = [mc.labels.index(f"sample {k}" if args.epochs == 1 else f"sample {k}, epoch 0")
+           if args.samples > k else k + 1 for k in range(args.naive_samples)]
     t = time.perf_counter()
     naive = [naive_run(mission, design, mc.inertias_kgm2[k], naive_orbits, m0) for k in idx]
     naive_s = time.perf_counter() - t
     per_run = naive_s / max(1, len(idx)) * (args.orbits / naive_orbits)
     # reference of the comparison: the batched engine on the same subset and duration
     ref = simulate_nonlinear(mission, design, orbits=naive_orbits, inertia=mc.inertias_kgm2[idx],
-                             residual_dipole_Am2=m0)
-    diff = {
+                             residual_dipole_Am2=m0) if idx else None
+    diff = None if not idx else {
         "steady_amplitude_deg": max(float(np.max(np.abs(r.steady_amplitude_deg
                                                         - ref.steady_amplitude_deg[i])))
                                     for i, (r, _) in enumerate(naive)),
@@ -163,8 +190,10 @@ def main(argv=None):
                                   for i, (r, _) in enumerate(naive)),
     }
     out = {
-        "benchmark": "monte_carlo_nonlinear",
+        "benchmark": "monte_carlo_nonlinear", "design": getattr(design, "label", "custom"),
         "runs": n_runs, "samples": args.samples, "vertices": 0 if args.no_vertices else 32,
+        "epochs": args.epochs, "n_tumbled": mc.summary["n_tumbled"],
+        "n_diverged": mc.summary["n_diverged"],
         "nominal": 1, "orbits": args.orbits,
         "sample_time_s": mission.controller.sample_time_s,
         "controller_samples_per_run": int(np.floor(args.orbits * mission.orbit.period_s
@@ -174,11 +203,12 @@ def main(argv=None):
         "batched_s": round(batched, 3),
         "batched_per_run_ms": round(1e3 * batched / n_runs, 3),
         "numpy_engine": numpy_engine,
-        "naive_subset_runs": len(idx), "naive_orbits": naive_orbits,
-        "naive_s": round(naive_s, 3),
-        "naive_per_run_s": round(per_run, 3),
-        "naive_estimated_total_s": round(per_run * n_runs, 1),
-        "speedup": round(per_run * n_runs / batched, 1),
+        "naive_subset_runs": len(idx), "naive_orbits": naive_orbits if idx else None,
+        "naive_s": round(naive_s, 3) if idx else None,
+        "naive_per_run_s": round(per_run, 3) if idx else None,
+        "naive_estimated_total_s": round(per_run * n_runs, 1) if idx else None,
+        "speedup": round(per_run * n_runs / batched, 1) if idx else None,
+        "dask": dask_run,
         "max_metric_difference_naive_vs_batched": diff,
         "worst": {"label": mc.worst_label,
                   "steady_amplitude_deg": mc.metrics["steady_amplitude_deg"][mc.worst_index].tolist()},

@@ -27,7 +27,10 @@ def simulate(mission, design, orbits: float = 10.0, residual_dipole_Am2=None, mo
         ``"nonlinear"``: the quaternion rigid-body model with the sampled, saturating controller
         (:func:`~robustmag.simulation.nonlinear.simulate_nonlinear`).
     **options
-        Passed to the chosen simulator (``x0``, ``inertia``, ...).
+        Passed to the chosen simulator (``x0``, ``inertia``, ...), among them for both models
+        ``field`` (any field object in orbit axes, e.g. an IGRF field along the real orbit;
+        default the mission's dipole), ``t0_s`` (start [s] from the field's epoch) and
+        ``tumble_deg`` (tumble threshold [deg]); see ``docs/simulation.md``.
 
     Returns
     -------

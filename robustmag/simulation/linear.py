@@ -23,7 +23,10 @@ from ..errors import InputError
 from ..mission import check_inertia, load_mission
 from ..model.allocation import saturate
 from ..model.loop import PeriodicLoop
-from .result import SimulationResult
+from .fields import check_field, describe, is_dipole, is_periodic, start_offset
+from .fields import tabulate
+from .linear_tabulated import control_histories, rk4_steps, tabulated_maps
+from .result import TUMBLE_DEG, SimulationResult, check_tumble_deg
 
 LINEAR_METHODS = ("rk4", "ode")
 
@@ -51,22 +54,28 @@ def _holding(holding_torque, bias):
 
 
 def linear_loop(mission, design, inertia=None, residual_dipole_Am2=None,
-                holding_torque: bool = True) -> PeriodicLoop:
-    """The :class:`PeriodicLoop` of a simulation: the design on the simulated inertia(s)."""
+                holding_torque: bool = True, field=None) -> PeriodicLoop:
+    """The :class:`PeriodicLoop` of a simulation: the design on the simulated inertia(s).
+
+    ``field``: the field object (default the design's when it is a loop, else the mission's
+    dipole).
+    """
     J = _check_inertia_batch(mission, inertia)
     if isinstance(design, PeriodicLoop):
-        return PeriodicLoop(mission, design, field=design.field, inertias=J,
+        return PeriodicLoop(mission, design, field=design.field if field is None else field,
+                            inertias=J,
                             residual_dipole_Am2=(design.residual_dipole_Am2
                                                  if residual_dipole_Am2 is None else residual_dipole_Am2),
                             holding_torque=holding_torque)._labelled(design.label)
-    return PeriodicLoop(mission, design, inertias=J, residual_dipole_Am2=residual_dipole_Am2,
-                        holding_torque=holding_torque)
+    return PeriodicLoop(mission, design, field=field, inertias=J,
+                        residual_dipole_Am2=residual_dipole_Am2, holding_torque=holding_torque)
 
 
 def simulate_linear(mission, design, *, orbits: float = 10.0, residual_dipole_Am2=None, x0=None,
                     inertia=None, steps_per_orbit: int = 2000, output_per_orbit: int = 400,
                     method: str = "rk4", saturation: bool = False, holding_torque: bool = True,
-                    rtol: float = 1e-9, bias=None) -> SimulationResult:
+                    rtol: float = 1e-9, bias=None, field=None, t0_s: float = 0.0,
+                    tumble_deg: float = TUMBLE_DEG) -> SimulationResult:
     """Simulate the linear periodic closed loop.
 
     Parameters
@@ -96,34 +105,49 @@ def simulate_linear(mission, design, *, orbits: float = 10.0, residual_dipole_Am
         Clip the commanded dipole at the magnetorquer limits (the thesis's linear loop has none).
     holding_torque : bool
         Include the holding torque of the products of inertia (``bias`` is its deprecated name).
+    field : field object, optional
+        The field in orbit axes (``period_s`` [s], ``__call__(t) -> (..., 3)`` [T] at times [s]
+        from its epoch, an ascending node; optionally ``periodic``); default the design's when
+        it is a :class:`~robustmag.model.loop.PeriodicLoop`, else the mission's tilted dipole.
+    t0_s : float
+        Start of the run [s] from the field's epoch (default 0). The field is
+        ``field(t0_s + t)`` and the gain schedule stays on the orbit phase from the epoch:
+        step ``[t_i, t_i + h]`` uses the phase of ``t0_s + t_i + h / 2`` (with ``t0_s`` off the
+        step grid a gain switch may fall inside a step: a first-order local error at the
+        switch). ``t_s`` of the result counts from the start.
+    tumble_deg : float
+        Tumble threshold [deg] of the result's ``tumbled`` (default 30).
+
+    Notes
+    -----
+    Routes of ``method="rk4"`` (the same scheme, tested against each other): the closed-form
+    dipole at ``t0_s = 0`` uses the loop's affine one-orbit maps
+    (:meth:`~robustmag.model.loop.PeriodicLoop.rk4_maps`); any other periodic field (or the
+    dipole from another start) tabulates one orbit of the field on the RK4 nodes
+    ``t0_s + k h / 2`` and builds the maps from the table; a non-periodic field (or
+    ``saturation=True``) tabulates the whole horizon and steps the state.
     """
     mission = load_mission(mission)
     orbits = validate.number(orbits, "orbits", positive=True, unit="orbits")
     validate.choice(method, LINEAR_METHODS, "method")
     holding_torque = _holding(holding_torque, bias)
-    steps_per_orbit = validate.count(steps_per_orbit, "steps_per_orbit", 10)
-    if isinstance(output_per_orbit, bool) or not isinstance(output_per_orbit, (int, np.integer)) \
-            or output_per_orbit < 1 or steps_per_orbit % output_per_orbit:
-        raise InputError(f"output_per_orbit: expected a positive divisor of steps_per_orbit "
-                         f"({steps_per_orbit}), got {output_per_orbit!r}", "output_per_orbit")
+    steps_per_orbit, output_per_orbit = _grid_options(steps_per_orbit, output_per_orbit)
     x0 = mission.x0 if x0 is None else validate.finite_array(x0, (6,), "x0")
     saturation = validate.boolean(saturation, "saturation")
-    loop = linear_loop(mission, design, inertia, residual_dipole_Am2, holding_torque)
+    t0 = start_offset(t0_s)
+    tumble_deg = check_tumble_deg(tumble_deg)
+    loop = linear_loop(mission, design, inertia, residual_dipole_Am2, holding_torque, field)
+    check_field(loop.field, mission)
     batched = loop.batched
     if method == "ode" and batched:
         raise InputError("method='ode' integrates one inertia; pass a (3, 3) inertia or use 'rk4'",
                          "method")
-    if loop.periodic and steps_per_orbit != loop.steps_for(steps_per_orbit):
-        every0 = steps_per_orbit // output_per_orbit
-        steps_per_orbit = loop.steps_for(steps_per_orbit)
-        while steps_per_orbit % every0:
-            every0 -= 1
-        output_per_orbit = steps_per_orbit // every0
+    steps_per_orbit, output_per_orbit = _phase_grid(loop, steps_per_orbit, output_per_orbit)
     period = loop.period_s
     A, B = loop.A, loop.B
     mt = mission.magnetorquers
 
-    def control(t, X):
+    def control(t, X):                       # t [s] from the field's epoch
         t_mr, m = loop.control(t, X)
         if saturation:
             m = saturate(m, mt.m_max_Am2, mt.saturation)
@@ -143,9 +167,18 @@ def simulate_linear(mission, design, *, orbits: float = 10.0, residual_dipole_Am
     h = period / steps_per_orbit
     t_out = np.arange(0, n_steps + 1, every) * h
     X = np.broadcast_to(x0, (loop.n, 6)).copy()
-    if method == "rk4" and not saturation:
+    closed_form = is_dipole(loop.field) and t0 == 0.0
+    hist = None
+    if method == "rk4" and not closed_form:
+        route = "tabulated, maps of one orbit" if is_periodic(loop.field) and not saturation \
+            else "tabulated, state steps"
+        xs, hist = _rk4_tabulated(loop, X, t0, h, steps_per_orbit, n_steps, every,
+                                  (mt.m_max_Am2, mt.saturation) if saturation else None)
+    elif method == "rk4" and not saturation:
+        route = "closed-form dipole, maps of one orbit"
         xs = _rk4_affine(loop, X, steps_per_orbit, n_steps, every)
     elif method == "rk4":
+        route = "closed-form dipole, state steps"
         xs = np.empty((len(t_out), loop.n, 6))
         xs[0] = X
         k_out = 1
@@ -162,23 +195,30 @@ def simulate_linear(mission, design, *, orbits: float = 10.0, residual_dipole_Am
                 k_out += 1
         xs = np.moveaxis(xs, 0, 1)  # (batch, n_t, 6)
     else:
-        sol = solve_ivp(lambda t, x: rhs(t, x[None])[0], (0.0, t_out[-1]), x0, method="DOP853",
-                        t_eval=t_out, rtol=rtol, atol=rtol * 1e-6,
+        route = "solve_ivp DOP853, field evaluated at every stage"
+        sol = solve_ivp(lambda t, x: rhs(t0 + t, x[None])[0], (0.0, t_out[-1]), x0,
+                        method="DOP853", t_eval=t_out, rtol=rtol, atol=rtol * 1e-6,
                         max_step=period / (4 * loop.phases) if loop.periodic else np.inf)
         if not sol.success:
             raise RuntimeError(f"solve_ivp failed: {sol.message}")
         xs = sol.y.T[None]
     with np.errstate(all="ignore"):
-        t_mr, m, t_d = control(t_out[None, :], xs)
+        if hist is None:
+            t_mr, m, t_d = control((t_out + t0 if t0 != 0.0 else t_out)[None, :], xs)
+        else:
+            t_mr, m, t_d = hist(xs)
     inputs = {"model": "linear", "orbits": orbits,
               "residual_dipole_Am2": loop.residual_dipole_Am2.tolist(),
               "x0": np.asarray(x0).tolist(), "steps_per_orbit": steps_per_orbit, "method": method,
               "saturation": saturation, "holding_torque": holding_torque, "design": loop.label,
               "gain_phases": loop.phases, "gain_input": loop.gain_input,
-              "mission": mission.name, "mission_digest": mission.digest()}
+              "mission": mission.name, "mission_digest": mission.digest(), "t0_s": t0,
+              "field": describe(loop.field), "field_periodic": is_periodic(loop.field),
+              "route": route, "tumble_deg": tumble_deg}
     res = SimulationResult.from_histories(
         t_out, xs, m, t_mr, t_d, period_s=period, m_max_Am2=mt.m_max_Am2, inputs=inputs,
-        inertia_kgm2=loop.inertias if batched else loop.inertias[0])
+        inertia_kgm2=loop.inertias if batched else loop.inertias[0], t0_s=t0,
+        tumble_deg=tumble_deg)
     return res if batched else res.item(0)
 
 
@@ -189,20 +229,20 @@ def _chunk(loop, n_per) -> int:
     return max(1, int(_MAX_MAP_BYTES // (n_per * 49 * 8 * 3)))
 
 
-def _rk4_affine(loop, X, n_per, n_steps, every):
+def _rk4_affine(loop, X, n_per, n_steps, every, maps=None):
     """RK4 of the linear periodic loop as precomputed affine one-step maps over one orbit.
 
     The loop is linear in x with T-periodic coefficients, so the RK4 step from phase k is an
-    affine map ``z -> M_k z`` of ``z = [x; 1]`` (:meth:`PeriodicLoop.rk4_maps`); the maps of one
-    orbit are computed at once (vectorised) and then applied cyclically. Identical to stepping
-    RK4 on the state.
+    affine map ``z -> M_k z`` of ``z = [x; 1]`` (:meth:`PeriodicLoop.rk4_maps`, or ``maps(index)``
+    (n, n_per, 7, 7) for the inertias ``index``); the maps of one orbit are computed at once
+    (vectorised) and then applied cyclically. Identical to stepping RK4 on the state.
     """
     nb = loop.n
     out = []
     chunk = _chunk(loop, n_per)
     for lo in range(0, nb, chunk):
         sl = slice(lo, min(nb, lo + chunk))
-        M = loop.rk4_maps(n_per, index=sl)
+        M = loop.rk4_maps(n_per, index=sl) if maps is None else maps(sl)
         z = np.concatenate([X[sl], np.ones((X[sl].shape[0], 1))], axis=1)
         n_out = n_steps // every + 1
         zs = np.empty((n_out, z.shape[0], 6))
@@ -217,6 +257,81 @@ def _rk4_affine(loop, X, n_per, n_steps, every):
                     k_out += 1
         out.append(np.moveaxis(zs, 0, 1))
     return np.concatenate(out, axis=0)
+
+
+def _grid_options(steps_per_orbit, output_per_orbit):
+    """Validated ``(steps_per_orbit, output_per_orbit)``."""
+    steps_per_orbit = validate.count(steps_per_orbit, "steps_per_orbit", 10)
+    if isinstance(output_per_orbit, bool) or not isinstance(output_per_orbit, (int, np.integer)) \
+            or output_per_orbit < 1 or steps_per_orbit % output_per_orbit:
+        raise InputError(f"output_per_orbit: expected a positive divisor of steps_per_orbit "
+                         f"({steps_per_orbit}), got {output_per_orbit!r}", "output_per_orbit")
+    return steps_per_orbit, output_per_orbit
+
+
+def _phase_grid(loop, steps_per_orbit, output_per_orbit):
+    """With periodic gains: the steps per orbit rounded up to a multiple of the phases, the
+    outputs per orbit adjusted to divide them."""
+    if loop.periodic and steps_per_orbit != loop.steps_for(steps_per_orbit):
+        every0 = steps_per_orbit // output_per_orbit
+        steps_per_orbit = loop.steps_for(steps_per_orbit)
+        while steps_per_orbit % every0:
+            every0 -= 1
+        output_per_orbit = steps_per_orbit // every0
+    return steps_per_orbit, output_per_orbit
+
+
+def _table_times(loop, h, n_per, n_steps, t0, saturation):
+    """RK4 nodes [s from the field's epoch] of the tabulated routes: one orbit (periodic field,
+    no saturation) or the whole horizon."""
+    n_tab = n_per if is_periodic(loop.field) and not saturation else n_steps
+    t_nodes = np.arange(2 * n_tab + 1) * (h / 2)
+    return t_nodes + t0 if t0 != 0.0 else t_nodes
+
+
+def field_times(mission, design, *, orbits: float, t0_s: float = 0.0, field=None,
+                steps_per_orbit: int = 2000, output_per_orbit: int = 400,
+                saturation: bool = False, method: str = "rk4", **_other) -> list:
+    """The time arrays [s from the field's epoch] at which :func:`simulate_linear` (RK4)
+    evaluates a field other than the closed-form dipole from its epoch: its one table (empty
+    list for the closed-form route and ``method="ode"``, which calls the field itself). A Monte
+    Carlo tabulates a field that cannot travel to dask workers on them."""
+    mission = load_mission(mission)
+    orbits = validate.number(orbits, "orbits", positive=True, unit="orbits")
+    steps_per_orbit, output_per_orbit = _grid_options(steps_per_orbit, output_per_orbit)
+    t0 = start_offset(t0_s)
+    with warnings.catch_warnings():                 # a bare gain's q warning: the simulator's
+        warnings.simplefilter("ignore")
+        loop = linear_loop(mission, design, field=field)
+    if method != "rk4" or (is_dipole(loop.field) and t0 == 0.0):
+        return []
+    n_per, _ = _phase_grid(loop, steps_per_orbit, output_per_orbit)
+    n_steps = int(round(orbits * n_per))
+    return [_table_times(loop, loop.period_s / n_per, n_per, n_steps, t0,
+                         validate.boolean(saturation, "saturation"))]
+
+
+def _rk4_tabulated(loop, X, t0, h, n_per, n_steps, every, sat):
+    """RK4 of the loop in its field tabulated on the RK4 nodes ``t0 + k h / 2``.
+
+    A periodic field without saturation: one orbit of the field, its affine maps applied
+    cyclically (:func:`_rk4_affine`); otherwise the whole horizon, stepping the state
+    (:func:`~robustmag.simulation.linear_tabulated.rk4_steps`). Returns the histories
+    (batch, n_t, 6) and a function of them giving ``(t_mr, m, t_d)`` at the outputs.
+    """
+    cyclic = is_periodic(loop.field) and sat is None
+    n_tab = n_per if cyclic else n_steps
+    b = tabulate(loop.field, _table_times(loop, h, n_per, n_steps, t0, sat is not None))
+    phase = loop.phase_index(t0 + (np.arange(n_tab) + 0.5) * h)
+    if cyclic:
+        xs = _rk4_affine(loop, X, n_per, n_steps, every,
+                         maps=lambda sl: tabulated_maps(loop, b, phase, h, sl))
+    else:
+        xs = rk4_steps(loop, X, b, phase, h, n_steps, every, sat)
+    idx = np.arange(0, n_steps + 1, every)
+    b_out = b[(2 * idx) % (2 * n_tab)] if cyclic else b[2 * idx]
+    K_out = loop.gain(t0 + idx * h)
+    return xs, lambda x: control_histories(loop, b_out, K_out, x, sat)
 
 
 @dataclass(frozen=True)
@@ -288,6 +403,10 @@ def steady_state(mission, design, *, residual_dipole_Am2=None, inertia=None,
     steps_per_orbit = validate.count(steps_per_orbit, "steps_per_orbit", 10)
     holding_torque = _holding(holding_torque, bias)
     loop = linear_loop(mission, design, inertia, residual_dipole_Am2, holding_torque)
+    if not is_periodic(loop.field):
+        raise InputError("design: the loop's field is not periodic (periodic = False), so the "
+                         "loop has no periodic steady state; simulate it instead "
+                         "(robustmag.simulate)", "design")
     batched = loop.batched
     n = loop.steps_for(steps_per_orbit)
     h = loop.period_s / n

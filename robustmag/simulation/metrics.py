@@ -15,7 +15,10 @@ Definitions (stated in every report):
   orbit reports a settling time near its end: simulate longer. The overall settling time is the
   maximum over the three axes;
 * **peak dipole** per axis [A m^2]: ``max |m|`` over the run; **steady dipole**: over the last
-  ``window_orbits``.
+  ``window_orbits``;
+* **per-orbit amplitude** per axis [deg]: ``max |angle|`` over every orbit of the run (orbit ``j``:
+  ``j T <= t < (j + 1) T`` from the start, the final output in the last orbit): how the
+  amplitude evolves over a long (multi-orbit, non-periodic field) run.
 """
 
 from __future__ import annotations
@@ -34,6 +37,40 @@ def steady_amplitude(t_s, values, period_s, window_orbits: float = 2.0) -> np.nd
     """``max |values|`` over the last ``window_orbits`` orbits, shape (..., 3)."""
     w = _window(np.asarray(t_s), period_s, window_orbits)
     return np.max(np.abs(values[..., w, :]), axis=-2)
+
+
+def orbit_count(t_s, period_s) -> int:
+    """Number of (possibly partial) orbits ``ceil(duration / T)`` covered by the grid ``t_s``."""
+    t_s = np.asarray(t_s, dtype=float)
+    span = (t_s[-1] - t_s[0]) / period_s if t_s.size else 0.0
+    return max(1, int(np.ceil(span - 1e-9)))
+
+
+def orbit_amplitude(t_s, values, period_s) -> np.ndarray:
+    """``max |values|`` over every orbit from the start, shape (..., n_orbits, k).
+
+    Parameters
+    ----------
+    t_s : array_like (n_t,)
+        Increasing times [s] (the first is the start of orbit 0).
+    values : ndarray (..., n_t, k)
+        Histories (the absolute value is taken; NaN counts as +inf).
+    period_s : float
+        Orbit period [s].
+
+    Returns
+    -------
+    ndarray (..., n_orbits, k)
+        Orbit ``j`` holds the samples with ``j T <= t - t_0 < (j + 1) T`` (up to 1e-9 T, so a
+        sample on an orbit boundary starts the next orbit); the final sample belongs to the
+        last orbit, ``n_orbits = ceil(duration / T)`` (:func:`orbit_count`).
+    """
+    t_s = np.asarray(t_s, dtype=float)
+    v = np.abs(np.nan_to_num(np.asarray(values, dtype=float), nan=np.inf))
+    n_orb = orbit_count(t_s, period_s)
+    k = np.clip(np.floor((t_s - t_s[0]) / period_s + 1e-9).astype(np.int64), 0, n_orb - 1)
+    starts = np.searchsorted(k, np.arange(n_orb), side="left")
+    return np.maximum.reduceat(v, starts, axis=-2)
 
 
 def periodic_reference(t_s, values, period_s) -> np.ndarray:

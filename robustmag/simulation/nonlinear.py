@@ -8,8 +8,9 @@ The model is split over three modules:
 * :mod:`robustmag.simulation.kernels`: the sampled controller (constant or periodic gains,
   torque or dipole input, zero-order hold of the dipole, saturation, measurement noise) and the
   two RK4 engines (numba kernel and its numpy twin, equal to rounding);
-* this module: :func:`simulate_nonlinear`, which validates the inputs, builds the time grids and
-  the histories and computes the metrics.
+* this module: :func:`simulate_nonlinear`, which validates the inputs, builds the time grids,
+  tabulates the field on the RK4 nodes (any field object, see
+  :mod:`robustmag.simulation.fields`), builds the histories and computes the metrics.
 """
 
 from __future__ import annotations
@@ -21,10 +22,10 @@ import numpy as np
 from .. import validate
 from ..errors import InputError
 from ..mission import check_inertia, load_mission
-from ..model.field import field_orbit
 from ..model.loop import PeriodicLoop, residual_dipole
+from .fields import describe, is_periodic, resolve_field, start_offset, tabulate
 from .kernels import SATURATION_REL_TOL, numba, run_numba, run_numpy  # noqa: F401
-from .result import SimulationResult
+from .result import TUMBLE_DEG, SimulationResult, check_tumble_deg
 from .rigid_body import (GIMBAL_COS2_FLOOR, NonlinearPlant, _euler_state,  # noqa: F401
                          dcm_from_quaternion, euler_state_from_quaternion, quaternion_from_euler,
                          state_from_euler)
@@ -58,13 +59,70 @@ def check_inertia_batch(inertia, default) -> np.ndarray:
                      "inertia")
 
 
+def _grid_options(mission, sample_time_s, substeps, output_per_orbit):
+    """Validated ``(Ts [s], substeps, output_per_orbit)``."""
+    substeps = validate.count(substeps, "substeps", 1)
+    output_per_orbit = validate.count(output_per_orbit, "output_per_orbit", 1)
+    Ts = mission.controller.sample_time_s if sample_time_s is None else sample_time_s
+    Ts = validate.number(Ts, "sample_time_s", positive=True, unit="s")
+    period = mission.orbit.period_s
+    if Ts > period / 20:
+        raise InputError(f"sample_time_s: {Ts} s is not small against the orbit period "
+                         f"({period:.1f} s); use at most period/20", "sample_time_s")
+    return Ts, substeps, output_per_orbit
+
+
+def _grids(period, orbits, output_per_orbit, Ts, substeps):
+    """Time grids [s from the start]: output j at ``t = j T / N_out``; RK4 step i on
+    ``[i h, (i + 1) h]`` with its nodes ``2i, 2i + 1, 2i + 2`` at ``k h / 2``."""
+    n_int = max(1, int(round(orbits * output_per_orbit)))
+    t_out = np.arange(n_int + 1) * (period / output_per_orbit)
+    h = Ts / substeps
+    out_step = np.floor(t_out / h + 1e-9).astype(np.int64)
+    out_theta = np.clip(t_out / h - out_step, 0.0, 1.0)
+    n_steps = int(out_step[-1]) + 1
+    n_samples = len(range(0, n_steps, substeps))
+    t_nodes = np.arange(2 * n_steps + 1) * (h / 2)
+    return t_out, h, out_step, out_theta, n_steps, n_samples, t_nodes
+
+
+def _from_epoch(t, t0: float):
+    """Times from the start -> from the field's epoch (unchanged arrays when t0 = 0)."""
+    return t + t0 if t0 != 0.0 else t
+
+
+def field_times(mission, design, *, orbits: float, t0_s: float = 0.0,
+                sample_time_s: float | None = None, substeps: int = 1,
+                output_per_orbit: int = SIM_OUTPUT_DEFAULT, **_other) -> list:
+    """The time arrays [s from the field's epoch] at which :func:`simulate_nonlinear` evaluates
+    a field with these options (the RK4 nodes, then the outputs): a Monte Carlo tabulates a
+    field that cannot travel to dask workers on them. Other simulator options are ignored."""
+    mission = load_mission(mission)
+    Ts, substeps, output_per_orbit = _grid_options(mission, sample_time_s, substeps,
+                                                   output_per_orbit)
+    t0 = start_offset(t0_s)
+    g = _grids(mission.orbit.period_s, validate.number(orbits, "orbits", positive=True),
+               output_per_orbit, Ts, substeps)
+    return [_from_epoch(g[6], t0), _from_epoch(g[0], t0)]
+
+
+def with_field(mission, loop: PeriodicLoop, field) -> PeriodicLoop:
+    """``loop`` on the simulation's field (the same object when it already is the loop's)."""
+    if field is loop.field:
+        return loop
+    return PeriodicLoop(mission, loop, field=field, inertias=loop.inertias,
+                        residual_dipole_Am2=loop.residual_dipole_Am2,
+                        holding_torque=loop.include_holding_torque)._labelled(loop.label)
+
+
 def simulate_nonlinear(mission, design, *, orbits: float = 10.0, residual_dipole_Am2=None, x0=None,
                        inertia=None, sample_time_s: float | None = None, substeps: int = 1,
                        output_per_orbit: int = SIM_OUTPUT_DEFAULT, aero: bool | None = None,
                        saturation: bool = True, gravity_gradient: bool = True,
                        attitude_noise_rad: float = 0.0, rate_noise_rad_s: float = 0.0,
                        field_noise_T: float = 0.0, noise_seed: int = 0,
-                       engine: str = "auto") -> SimulationResult:
+                       engine: str = "auto", field=None, t0_s: float = 0.0,
+                       tumble_deg: float = TUMBLE_DEG) -> SimulationResult:
     """Simulate the nonlinear rigid body under the sampled, saturating magnetic controller.
 
     Parameters
@@ -140,19 +198,18 @@ def simulate_nonlinear(mission, design, *, orbits: float = 10.0, residual_dipole
     mission = load_mission(mission)
     orbits = validate.number(orbits, "orbits", positive=True, unit="orbits")
     loop = design if isinstance(design, PeriodicLoop) else PeriodicLoop(mission, design)
+    field = resolve_field(mission, loop, field)
+    loop = with_field(mission, loop, field)
+    t0 = start_offset(t0_s)
+    tumble_deg = check_tumble_deg(tumble_deg)
     engine = validate.choice(engine, ENGINES, "engine")
     if engine == "numba" and numba is None:
         raise InputError("engine='numba' but numba is not installed; pip install numba or use "
                          "engine='numpy'", "engine")
     use_numba = numba is not None and engine != "numpy"
-    substeps = validate.count(substeps, "substeps", 1)
-    output_per_orbit = validate.count(output_per_orbit, "output_per_orbit", 1)
-    Ts = mission.controller.sample_time_s if sample_time_s is None else sample_time_s
-    Ts = validate.number(Ts, "sample_time_s", positive=True, unit="s")
+    Ts, substeps, output_per_orbit = _grid_options(mission, sample_time_s, substeps,
+                                                   output_per_orbit)
     period, w0 = mission.orbit.period_s, mission.orbit.rate_rad_s
-    if Ts > period / 20:
-        raise InputError(f"sample_time_s: {Ts} s is not small against the orbit period "
-                         f"({period:.1f} s); use at most period/20", "sample_time_s")
     if residual_dipole_Am2 is None and isinstance(design, PeriodicLoop):
         m0 = np.array(design.residual_dipole_Am2, dtype=float)
     else:
@@ -183,14 +240,9 @@ def simulate_nonlinear(mission, design, *, orbits: float = 10.0, residual_dipole
     m_max = np.asarray(mt.m_max_Am2, dtype=float)
     sat_mode = 0 if not saturation else {"per_axis": 1, "norm": 2}[mt.saturation]
 
-    # time grids: output j at t = j T / N_out; RK4 step i on [i h, (i + 1) h]
-    n_int = max(1, int(round(orbits * output_per_orbit)))
-    t_out = np.arange(n_int + 1) * (period / output_per_orbit)
-    h = Ts / substeps
-    out_step = np.floor(t_out / h + 1e-9).astype(np.int64)
-    out_theta = np.clip(t_out / h - out_step, 0.0, 1.0)
-    n_steps = int(out_step[-1]) + 1
-    n_samples = len(range(0, n_steps, substeps))
+    t_out, h, out_step, out_theta, n_steps, n_samples, t_nodes = _grids(
+        period, orbits, output_per_orbit, Ts, substeps)
+    t_samples = _from_epoch(np.arange(n_samples) * Ts, t0)
     window_start = t_out[-1] - WINDOW_ORBITS * period - 1e-9 * period
     quat0, omega0 = state_from_euler(x0, w0)
     n = 1 if J.ndim == 2 else J.shape[0]
@@ -199,10 +251,9 @@ def simulate_nonlinear(mission, design, *, orbits: float = 10.0, residual_dipole
         "J": J, "w0": w0, "gg": 3.0 * w0 ** 2 if gravity_gradient else 0.0,
         "drag_N": drag_N if aero_on else 0.0, "cp": cp, "h": h, "substeps": substeps,
         "n_steps": n_steps, "out_step": out_step, "out_theta": out_theta,
-        "bo": field_orbit(np.arange(2 * n_steps + 1) * (h / 2), w0, mission.orbit.field_strength_T,
-                          mission.orbit.xi_deg, mission.orbit.eta_deg),
+        "bo": tabulate(field, _from_epoch(t_nodes, t0)),
         "m0": m0, "m_max": m_max, "sat_mode": sat_mode, "K": np.asarray(loop.gains, dtype=float),
-        "phase": loop.phase_index(np.arange(n_samples) * Ts).astype(np.int64),
+        "phase": loop.phase_index(t_samples).astype(np.int64),
         "dipole_input": loop.gain_input == "dipole", "q": np.asarray(loop.q, dtype=float), "S0": S0,
         "window_step": int(np.ceil(window_start / h - 1e-9)),
         "noise": any(noise_sd), "noise_sd": noise_sd, "noise_seed": noise_seed}
@@ -214,8 +265,7 @@ def simulate_nonlinear(mission, design, *, orbits: float = 10.0, residual_dipole
         C = dcm_from_quaternion(states[..., :4])                                 # (n, n_t, 3, 3)
         x = np.stack(_euler_state([[C[..., i, j] for j in range(3)] for i in range(3)],
                                   [states[..., 4 + i] for i in range(3)], w0), axis=-1)  # (n, n_t, 6)
-        b_orbit = field_orbit(t_out, w0, mission.orbit.field_strength_T, mission.orbit.xi_deg,
-                              mission.orbit.eta_deg)
+        b_orbit = tabulate(field, _from_epoch(t_out, t0))
         b_body = np.einsum("ntij,tj->nti", C, b_orbit)
         torque = np.cross(dipoles, b_body)
         dist = np.cross(np.broadcast_to(m0, dipoles.shape), b_body)
@@ -233,10 +283,11 @@ def simulate_nonlinear(mission, design, *, orbits: float = 10.0, residual_dipole
               "attitude": "quaternion of body relative to LORF, scalar first",
               "gain_phases": loop.phases, "gain_input": loop.gain_input,
               "design": getattr(design, "label", "custom"), "mission": mission.name,
-              "mission_digest": mission.digest()}
+              "mission_digest": mission.digest(), "t0_s": t0, "field": describe(field),
+              "field_periodic": is_periodic(field), "tumble_deg": tumble_deg}
     res = SimulationResult.from_histories(
         t_out, x, dipoles, torque, dist, period_s=period, m_max_Am2=m_max, inputs=inputs,
-        inertia_kgm2=J, window_orbits=WINDOW_ORBITS)
+        inertia_kgm2=J, window_orbits=WINDOW_ORBITS, t0_s=t0, tumble_deg=tumble_deg)
     res = dataclasses.replace(res, peak_dipole_Am2=peak, steady_dipole_Am2=steady,
                               saturation_fraction=n_sat / n_samples)
     return res if J.ndim == 3 else res.item(0)

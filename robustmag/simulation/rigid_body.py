@@ -13,9 +13,9 @@ ch. 2.3-2.6):
   ``omega_OI = [0, -w0, 0]`` (LORF axes: the orbit frame turns about its -y axis at the orbit rate);
 * Euler's equations ``J domega/dt + omega x J omega = T_gg + m_total x b_body + T_aero``;
 * gravity gradient ``T_gg = 3 w0^2 R_s x (J R_s)`` with ``R_s = -C e_z`` (thesis eq. 2.11);
-* field ``b_body = C b_orbit(t)`` with the tilted dipole in orbit axes (thesis eq. 2.14) rotated
-  by the ACTUAL attitude; magnetic torque of the commanded plus the residual dipole
-  ``(m + m0) x b_body``;
+* field ``b_body = C b_orbit(t)``: the field in orbit axes (the tilted dipole of thesis eq. 2.14
+  by default, or any field object, tabulated on the integration nodes) rotated by the ACTUAL
+  attitude; magnetic torque of the commanded plus the residual dipole ``(m + m0) x b_body``;
 * aerodynamic torque (thesis ch. 2.4.2) ``T_aero = r_cp x F`` with ``F = -1/2 rho Cd S v^2 (C e_x)``:
   the drag acts against the velocity, which is along the LORF x axis on a circular orbit (v is
   the circular orbit velocity; the co-rotation of the atmosphere is neglected).

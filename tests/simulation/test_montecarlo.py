@@ -46,6 +46,7 @@ def test_worst_and_summary_are_consistent(small):
     np.testing.assert_allclose(s["worst"], small.metrics["steady_amplitude_deg"][box].max(axis=0))
     assert np.all(np.array(s["p50"]) <= np.array(s["p95"])) and np.all(np.array(s["p95"]) <= s["worst"])
     assert small.summary["n_runs"] == 38 and small.summary["n_diverged"] == 0
+    assert small.summary["n_tumbled"] == small.tumbled == 0 and small.diverged == 0
 
 
 def test_kept_histories_match_direct_runs(goce, lqr, small):
@@ -89,12 +90,15 @@ def test_linear_model_and_other_criteria(goce, lqr):
     assert res.inputs["model"] == "linear" and res.n_runs == 5
     roll = res.metrics["steady_amplitude_deg"][1:, 0]
     assert res.worst_index == 1 + int(np.argmax(roll))
-    # a diverged run is the worst whatever its numbers
+    # a run that tumbles beyond 90 deg is the worst whatever its numbers: tumbled, not diverged
+    # (its state stays finite), and +inf in the summary
     x0 = np.r_[np.deg2rad([30.0, 30.0, 30.0]), 0, 0, 0]
     bad = monte_carlo(goce, lqr, samples=2, orbits=2, seed=1, include_vertices=False, x0=x0,
                       worst_by="peak_dipole", progress=False)
-    assert bad.summary["n_diverged"] >= 1
-    assert bad.metrics["diverged"][bad.worst_index]
+    assert bad.summary["n_tumbled"] == bad.tumbled == 2 and bad.summary["n_diverged"] == 0
+    assert bad.diverged == 0 and not bad.metrics["diverged"].any()
+    assert bad.metrics["tumbled"][bad.worst_index]
+    assert np.max(bad.metrics["max_angle_deg"][bad.worst_index]) > 90
     assert bad.to_dict()["summary"]["settling_orbits"]["worst"] is None       # +inf -> null
 
 
@@ -126,7 +130,7 @@ def test_periodic_and_dipole_designs_pass_through(goce, lqr):
 def test_short_repr(small):
     text = repr(small)
     assert text.startswith("MonteCarloResult(nonlinear, 39 runs of 3 orbits, 0 of 38 box runs "
-                           "diverged, worst steady roll/pitch/yaw ")
+                           "diverged, 0 tumbled, worst steady roll/pitch/yaw ")
     assert small.worst_label in text and "\n" not in text and "array" not in text
     assert len(text) < 250
 

@@ -279,12 +279,13 @@ def test_products_of_inertia_give_the_predicted_offset(goce, lqr):
 def test_30_degree_initial_error_is_handled(goce, lqr):
     """30 deg per axis: far outside the linear design's domain (this LQR amplifies roll about 8
     times, 1 deg initial errors peak at 8 deg); the run must stay finite and either converge or
-    be reported as diverged (it tumbles: diverged)."""
+    be reported as tumbled (it tumbles: tumbled, not diverged, since the state stays finite)."""
     x0 = np.r_[np.deg2rad([30.0, 30.0, 30.0]), 0.0, 0.0, 0.0]
     res = simulate_nonlinear(goce, lqr, orbits=10, x0=x0, residual_dipole_Am2=(2, 2, 2))
     assert np.all(np.isfinite(res.x)) and np.all(np.isfinite(res.dipole_Am2))
     converged = np.all(res.steady_amplitude_deg < 30.0) and np.isfinite(res.settling_orbits)
-    assert converged or res.diverged
+    assert converged or res.tumbled
+    assert not res.diverged and res.tumbled and "TUMBLED" in repr(res)
     assert np.all(res.peak_dipole_Am2 <= goce.magnetorquers.m_max_Am2 * (1 + 1e-12))
 
 
