@@ -106,7 +106,7 @@ def design_lmi(mission, *, q=None, gamma_bar=None, objective=None, decay_rate_w0
     ``gains="periodic"`` selects the **robust periodic LMI**: orbit-phase-scheduled gains over
     the box vertices and the nominal inertia, one slack per phase
     (:func:`robustmag.design.periodic_lmi.design_periodic_lmi`, which documents its options:
-    ``phases``, ``decay_rate_w0``, ``angle_weights``, ``control_weight``, ``vertices``,
+    ``objective`` ("gain" or "hinf"), ``phases``, ``decay_rate_w0``, ``angle_weights``, ``control_weight``, ``vertices``,
     ``gain_input``, ``q``, ``solver``, ``margin``, ``fields``; the mission's ``[controller.lmi]``
     record, which describes the constant-gain synthesis, is not used). The default
     ``gains="constant"`` is the constant-gain synthesis below.
@@ -274,7 +274,7 @@ def design_lmi(mission, *, q=None, gamma_bar=None, objective=None, decay_rate_w0
     _reject_gain_factors(gain_factors)
     gains = "constant" if gains is None else validate.choice(gains, GAIN_STRUCTURES, "gains")
     if gains == "periodic":
-        constant_only = {"gamma_bar": gamma_bar, "objective": objective,
+        constant_only = {"gamma_bar": gamma_bar,
                          "max_natural_freq_w0": max_natural_freq_w0, "min_damping": min_damping,
                          "dipole_limit_Am2": dipole_limit_Am2, "excursion": excursion,
                          "fluctuation_weight": fluctuation_weight, "lq_W": lq_W, "lq_R": lq_R,
@@ -283,9 +283,9 @@ def design_lmi(mission, *, q=None, gamma_bar=None, objective=None, decay_rate_w0
         bad = sorted(k for k, v in constant_only.items() if v is not None)
         if bad:
             raise InputError(f"{bad[0]}: an option of the constant-gain LMI; gains='periodic' takes "
-                             "phases, decay_rate_w0, angle_weights, control_weight, vertices, "
-                             "gain_input, q, solver, margin, fields", bad[0])
-        return design_periodic_lmi(mission, phases=phases, decay_rate_w0=decay_rate_w0,
+                             "objective, phases, decay_rate_w0, angle_weights, control_weight, "
+                             "vertices, gain_input, q, solver, margin, fields", bad[0])
+        return design_periodic_lmi(mission, objective=objective, phases=phases, decay_rate_w0=decay_rate_w0,
                                    angle_weights=angle_weights, control_weight=control_weight,
                                    vertices=vertices, gain_input=gain_input, q=q, solver=solver,
                                    margin=margin, fields=fields)

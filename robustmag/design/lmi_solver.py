@@ -184,59 +184,53 @@ def _variables(v):
             yield x
 
 
-def solve_periodic_gains_cvxpy(prob) -> dict:
-    """Solve the robust periodic LMI of :mod:`robustmag.design.periodic_lmi` (minimise gamma^2).
+def _periodic_result(prob, H, Y, P, g, status, **timing) -> dict:
+    K_hat = np.linalg.solve(np.swapaxes(H, 1, 2), np.swapaxes(Y, 1, 2)).swapaxes(1, 2)
+    return {"H": H, "Y": Y, "P": P, "g": float(g), "K_hat": K_hat, "status": status, **timing}
 
-    Returns the numerical values (``H``, ``Y``: (N, ...), ``P``: (points, N, 6, 6), ``g``,
-    ``K_hat`` (N, 3, 6)) with the compile and solve times; raises like :func:`solve` on any status
-    but ``"optimal"``. The problem is compiled with cvxpy's SciPy canonicalisation backend (several
-    times faster than the default on thousands of small PSD blocks).
+
+def solve_periodic_gains_cvxpy(prob) -> dict:
+    """The robust periodic LMI through cvxpy (an independent route for tests; slow to compile).
+
+    Same returns and status rules as :func:`solve_periodic_gains`.
     """
     import cvxpy as cp
-    N = prob.phases
+    N, npts = prob.phases, len(prob.points)
     t0 = time.perf_counter()
-    v = {"H": [cp.Variable((6, 6)) for _ in range(N)],
+    v = {"g": cp.Variable(nonneg=True), "H": [cp.Variable((6, 6)) for _ in range(N)],
          "Y": [cp.Variable((3, 6)) for _ in range(N)],
-         "P": [[cp.Variable((6, 6), symmetric=True) for _ in range(N)] for _ in prob.points],
-         "g": cp.Variable(nonneg=True)}
-    cons = [M >> prob.margin * np.eye(M.shape[0]) for _n, _k, M in prob.constraint_matrices(v, bmat=bmat)]
+         "P": [[cp.Variable((6, 6), symmetric=True) for _ in range(N)] for _ in range(npts)]}
+
+    def var(kind, idx):
+        if kind == "g":
+            return v["g"]
+        if kind == "P":
+            return v["P"][idx[0]][idx[1]]
+        return v[kind][idx]
+    cons = []
+    for name, key, blocks in prob.lmis():
+        M = prob.evaluate(name, key, [var(*b) for b in blocks], xp=bmat)
+        cons.append(M >> prob.margin * np.eye(M.shape[0]))
     problem = cp.Problem(cp.Minimize(v["g"]), cons)
     other = "SCS" if prob.solver == "CLARABEL" else "CLARABEL"
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        try:
-            t1 = time.perf_counter()
-            problem.solve(solver=prob.solver, canon_backend=cp.SCIPY_CANON_BACKEND,
-                          **SOLVER_OPTIONS[prob.solver])
-        except cp.error.SolverError as exc:
-            raise SolverFailure(f"{prob.solver} failed on the periodic LMI ({exc}); try "
-                                f"solver='{other}'", "error", prob.solver) from None
-    t2 = time.perf_counter()
+    try:
+        problem.solve(solver=prob.solver, **SOLVER_OPTIONS[prob.solver])
+    except cp.error.SolverError as exc:
+        raise SolverFailure(f"{prob.solver} failed on the periodic LMI ({exc}); try "
+                            f"solver='{other}'", "error", prob.solver) from None
     status = str(problem.status)
     if status in INFEASIBLE_STATUSES:
-        raise InfeasibleDesign(
-            f"periodic LMI infeasible ({status}, {prob.solver}) at {len(prob.points)} design points "
-            f"with decay_rate_w0={prob.params['decay_rate_w0']}, phases={N}: lower decay_rate_w0 or "
-            "raise phases", status, prob.solver)
-    if status != "optimal":
-        note = "; ".join(str(w.message) for w in caught)
+        raise InfeasibleDesign(f"periodic LMI infeasible ({status}, {prob.solver})", status,
+                               prob.solver)
+    if status != "optimal" or v["g"].value is None:
         raise SolverFailure(f"{prob.solver} returned status {status!r} on the periodic LMI (only "
-                            f"'optimal' is accepted){'; ' + note if note else ''}; try "
-                            f"solver='{other}'", status, prob.solver)
+                            "'optimal' is accepted)", status, prob.solver)
     val = lambda x: np.array(x.value, dtype=float)  # noqa: E731
-    if v["g"].value is None or any(x.value is None for x in v["H"] + v["Y"]):
-        raise SolverFailure(f"{prob.solver} reported 'optimal' without a solution",
-                            "no solution", prob.solver)
-    H = np.array([val(x) for x in v["H"]])
-    Y = np.array([val(x) for x in v["Y"]])
-    P = np.array([[val(x) for x in row] for row in v["P"]])
-    K_hat = np.linalg.solve(np.swapaxes(H, 1, 2), np.swapaxes(Y, 1, 2)).swapaxes(1, 2)
-    stats = problem.solver_stats
-    solve_s = float(stats.solve_time) if stats is not None and stats.solve_time else math.nan
-    compile_s = getattr(problem, "compilation_time", None)
-    compile_s = (t1 - t0) + (float(compile_s) if compile_s is not None else t2 - t1 - solve_s)
-    return {"H": H, "Y": Y, "P": P, "g": float(v["g"].value), "K_hat": K_hat, "status": status,
-            "compile_time_s": compile_s, "solve_time_s": solve_s, "total_time_s": t2 - t0}
+    return _periodic_result(prob, np.array([val(x) for x in v["H"]]),
+                            np.array([val(x) for x in v["Y"]]),
+                            np.array([[val(x) for x in row] for row in v["P"]]), v["g"].value,
+                            "optimal", compile_time_s=math.nan, solve_time_s=math.nan,
+                            total_time_s=time.perf_counter() - t0)
 
 
 def _svec_index(n):
@@ -267,39 +261,58 @@ def solve_periodic_gains(prob) -> dict:
     off_H, off_Y = 1, 1 + 36 * N
     off_P = off_Y + 18 * N
     nvar = off_P + nsym * N * npts
-    # local basis: g, H (36), Y (18), P_k (21), P_k+1 (21); row 0 = the zero point
-    nloc = 1 + 36 + 18 + 2 * nsym
-    Bz = nloc + 1
-    H = np.zeros((Bz, 6, 6)); Y = np.zeros((Bz, 3, 6))
-    Pk = np.zeros((Bz, 6, 6)); Pn = np.zeros((Bz, 6, 6)); g = np.zeros(Bz)
-    r = 1
-    g[r] = 1.0; r += 1
-    for a in range(36):
-        H[r, a // 6, a % 6] = 1.0; r += 1
-    for a in range(18):
-        Y[r, a // 6, a % 6] = 1.0; r += 1
-    for target in (Pk, Pn):
-        for a, b in zip(*iu):
-            target[r, a, b] = target[r, b, a] = 1.0; r += 1
-    rows, cols, scale = _svec_index(prob.lmi_numeric(0, 0, H[:1], Y[:1], Pk[:1], Pn[:1], g[:1]).shape[1])
+    size = {"g": 1, "H": 36, "Y": 18, "P": nsym}
+
+    def global_index(kind, idx):
+        if kind == "g":
+            return np.array([0])
+        if kind == "H":
+            return off_H + 36 * idx + np.arange(36)
+        if kind == "Y":
+            return off_Y + 18 * idx + np.arange(18)
+        return off_P + nsym * (idx[0] * N + idx[1]) + np.arange(nsym)
+
+    def unit_values(blocks):
+        """Values of the blocks at zero (row 0) and at every local unit vector."""
+        L = sum(size[k] for k, _ in blocks)
+        vals, r = [], 1
+        for kind, _ in blocks:
+            if kind == "g":
+                a = np.zeros(L + 1)
+                a[r] = 1.0
+            elif kind == "P":
+                a = np.zeros((L + 1, 6, 6))
+                for j, (u, w) in enumerate(zip(*iu)):
+                    a[r + j, u, w] = a[r + j, w, u] = 1.0
+            else:
+                shape = (6, 6) if kind == "H" else (3, 6)
+                a = np.zeros((L + 1,) + shape)
+                for j in range(size[kind]):
+                    a[(r + j,) + np.unravel_index(j, shape)] = 1.0
+            vals.append(a)
+            r += size[kind]
+        return vals
+
+    cache = {}
     A_rows, A_cols, A_vals, b_parts, cones = [], [], [], [], []
     row0 = 0
-    for p in range(npts):
-        for k in range(N):
-            M = prob.lmi_numeric(p, k, H, Y, Pk, Pn, g)
-            sv = M[:, rows, cols] * scale                     # (Bz, nsvec)
-            const = sv[0]
-            coef = sv[1:] - const                             # (nloc, nsvec)
-            gidx = np.concatenate([
-                [0], off_H + 36 * k + np.arange(36), off_Y + 18 * k + np.arange(18),
-                off_P + nsym * (p * N + k) + np.arange(nsym),
-                off_P + nsym * (p * N + (k + 1) % N) + np.arange(nsym)])
-            li, si = np.nonzero(coef)
-            A_rows.append(row0 + si); A_cols.append(gidx[li]); A_vals.append(-coef[li, si])
-            n = M.shape[1]
-            b_parts.append(const - prob.margin * (np.eye(n)[rows, cols] * scale))
-            cones.append(clarabel.PSDTriangleConeT(n))
-            row0 += len(rows)
+    for name, key, blocks in prob.lmis():
+        sig = tuple(k for k, _ in blocks)
+        if sig not in cache:
+            cache[sig] = unit_values(blocks)
+        M = prob.evaluate(name, key, cache[sig])
+        n = M.shape[1]
+        rows, cols, scale = _svec_index(n)
+        sv = M[:, rows, cols] * scale
+        const, coef = sv[0], sv[1:] - sv[0]
+        gidx = np.concatenate([global_index(*b) for b in blocks])
+        li, si = np.nonzero(coef)
+        A_rows.append(row0 + si)
+        A_cols.append(gidx[li])
+        A_vals.append(-coef[li, si])
+        b_parts.append(const - prob.margin * (np.eye(n)[rows, cols] * scale))
+        cones.append(clarabel.PSDTriangleConeT(n))
+        row0 += len(rows)
     # gamma^2 >= 0
     A_rows.append(np.array([row0])); A_cols.append(np.array([0])); A_vals.append(np.array([-1.0]))
     b_parts.append(np.zeros(1)); cones.append(clarabel.NonnegativeConeT(1)); row0 += 1
@@ -336,8 +349,7 @@ def solve_periodic_gains(prob) -> dict:
     Ps = np.zeros((npts, N, 6, 6))
     Ps[..., iu[0], iu[1]] = Pv
     Ps[..., iu[1], iu[0]] = Pv
-    K_hat = np.linalg.solve(np.swapaxes(Hs, 1, 2), np.swapaxes(Ys, 1, 2)).swapaxes(1, 2)
-    return {"H": Hs, "Y": Ys, "P": Ps, "g": float(x[0]), "K_hat": K_hat, "status": "optimal",
-            "solver_status": status, "compile_time_s": t1 - t0, "solve_time_s": t2 - t1,
-            "total_time_s": t2 - t0, "iterations": int(res.iterations), "rows": int(row0),
-            "variables": int(nvar), "nonzeros": int(A.nnz)}
+    return _periodic_result(prob, Hs, Ys, Ps, x[0], "optimal", solver_status=status,
+                            compile_time_s=t1 - t0, solve_time_s=t2 - t1, total_time_s=t2 - t0,
+                            iterations=int(res.iterations), rows=int(row0), variables=int(nvar),
+                            nonzeros=int(A.nnz))

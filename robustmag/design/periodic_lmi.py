@@ -58,7 +58,12 @@ from .common import Design
 from .lmi_formulations import np_block
 from .lmi_options import A_REF_RAD, design_inertias
 
+OBJECTIVES = ("gain", "hinf")
+"""``"gain"``: the smallest gain-norm bound that meets the decay over the design points;
+``"hinf"``: the smallest L2-gain bound from the disturbances to the weighted angles and input."""
+
 DEFAULTS = {
+    "objective": "gain",
     "phases": 48, "decay_rate_w0": 0.12, "angle_weights": (1.0, 1.0, 1.0),
     "control_weight": 0.02, "vertices": "box+nominal", "gain_input": "dipole",
     "q": (1.0, 1.0, 1.0), "solver": "CLARABEL", "margin": 1e-6,
@@ -114,6 +119,7 @@ class PeriodicGainProblem:
     params: dict
     margin: float
     solver: str
+    objective: str = "gain"
 
     @property
     def points(self):
@@ -124,58 +130,101 @@ class PeriodicGainProblem:
         """Physical gains (N, 3, 6) [A m^2 per rad, per rad/s] or [N m per ...] from scaled ones."""
         return self.input_unit * np.asarray(K_hat) * self.state_scale[None, None, :]
 
-    def constraint_matrices(self, v, *, bmat=np_block):
-        """Every LMI as ``(name, (point, phase), matrix)``, each required ``> margin I``.
-
-        ``v`` holds ``H``, ``Y`` (lists over phases), ``P`` (list over design points of lists over
-        phases) and ``g`` (= gamma^2), as cvxpy variables or numpy values.
-        """
-        N, h, lam = self.phases, self.h, self.lam
-        H, Y, P, g = v["H"], v["Y"], v["P"], v["g"]
-        nz, nw = self.Cz.shape[0], self.Bw.shape[-1]
-        Z = np.zeros
+    # ---------------------------------------------------------------- the LMIs
+    def lmis(self):
+        """Every LMI as ``(name, key, blocks)``; ``blocks`` are the local decision variables,
+        ``(kind, index)`` with kind ``"g"``, ``"H"`` (phase k), ``"Y"`` (phase k) or ``"P"``
+        ((point, phase)). :meth:`evaluate` gives the matrix from the blocks' values."""
+        N = self.phases
         out = []
-        for p, (i, f) in enumerate(self.points):
-            E, At = self.E[i], self.At[i]
+        for p in range(len(self.points)):
             for k in range(N):
-                FH = (E + h * At) @ H[k] - h * self.Bu[f, k] @ Y[k]
-                CG = self.Cz @ H[k] - self.Dz @ Y[k]
-                EH = E @ H[k]
-                Bw = self.Bw[i, f, k]
-                M = bmat([[lam ** 2 * P[p][(k + 1) % N], FH, Bw, Z((6, nz))],
-                          [FH.T, EH + EH.T - P[p][k], Z((6, nw)), CG.T],
-                          [Bw.T, Z((nw, 6)), np.eye(nw), Z((nw, nz))],
-                          [Z((nz, 6)), CG, Z((nz, nw)), g * np.eye(nz)]])
-                out.append(("bounded-real", (p, k), _sym(M)))
+                blocks = [("H", k), ("Y", k), ("P", (p, k)), ("P", (p, (k + 1) % N))]
+                if self.objective == "hinf":
+                    out.append(("bounded-real", (p, k), [("g", 0)] + blocks))
+                else:
+                    out.append(("decay", (p, k), blocks))
+        if self.objective == "gain":
+            for k in range(N):
+                out.append(("gain", (None, k), [("g", 0), ("H", k), ("Y", k)]))
         return out
 
-    def lmi_numeric(self, p, k, H, Y, Pk, Pn, g):
-        """The LMI matrix of design point ``p`` at phase ``k`` for batches of numpy values.
+    def evaluate(self, name, key, values, *, xp=np):
+        """The matrix of one LMI (required ``> margin I``) from its blocks' values.
 
-        ``H`` (B, 6, 6), ``Y`` (B, 3, 6), ``Pk``, ``Pn`` (B, 6, 6) (``P`` at phases k and k + 1),
-        ``g`` (B,); returns (B, n, n). The same matrix as :meth:`constraint_matrices` (a test
-        checks it); it builds the solver's data (by evaluation at unit vectors: the LMI is
-        affine) and the numpy re-verification.
+        ``values`` are the blocks' values in the order of :meth:`lmis`: numpy arrays with a
+        leading batch axis (then the result is (B, n, n); the solver's data and the numpy
+        re-verification) or cvxpy expressions with ``xp`` a ``bmat`` wrapper (the cvxpy route).
         """
+        p, k = key
+        batched = xp is np
+        if name == "gain":
+            g, H, Y = values
+            if batched:
+                n = H.shape[0]
+                M = np.zeros((n, 9, 9))
+                M[:, :3, :3] = g[:, None, None] * np.eye(3)
+                M[:, :3, 3:] = Y
+                M[:, 3:, :3] = np.swapaxes(Y, 1, 2)
+                M[:, 3:, 3:] = H + np.swapaxes(H, 1, 2) - np.eye(6)
+                return (M + np.swapaxes(M, 1, 2)) / 2
+            return _sym(xp([[g * np.eye(3), Y], [Y.T, H + H.T - np.eye(6)]]))
+        if name == "bounded-real":
+            g, H, Y, Pk, Pn = values
+        else:
+            H, Y, Pk, Pn = values
         i, f = self.points[p]
         E, At, h = self.E[i], self.At[i], self.h
-        nz, nw = self.Cz.shape[0], self.Bw.shape[-1]
+        T = (lambda a: np.swapaxes(a, 1, 2)) if batched else (lambda a: a.T)
         FH = (E + h * At) @ H - h * self.Bu[f, k] @ Y
-        CG = self.Cz @ H - self.Dz @ Y
         EH = E @ H
-        n = 12 + nw + nz
-        M = np.zeros((H.shape[0], n, n))
-        M[:, :6, :6] = self.lam ** 2 * Pn
-        M[:, :6, 6:12] = FH
-        M[:, 6:12, :6] = np.swapaxes(FH, 1, 2)
-        M[:, 6:12, 6:12] = EH + np.swapaxes(EH, 1, 2) - Pk
-        M[:, :6, 12:12 + nw] = self.Bw[i, f, k]
-        M[:, 12:12 + nw, :6] = self.Bw[i, f, k].T
-        M[:, 12:12 + nw, 12:12 + nw] = np.eye(nw)
-        M[:, 6:12, 12 + nw:] = np.swapaxes(CG, 1, 2)
-        M[:, 12 + nw:, 6:12] = CG
-        M[:, 12 + nw:, 12 + nw:] = g[:, None, None] * np.eye(nz)
-        return (M + np.swapaxes(M, 1, 2)) / 2
+        lam2 = self.lam ** 2
+        if name == "decay":
+            if batched:
+                M = np.zeros((H.shape[0], 12, 12))
+                M[:, :6, :6] = lam2 * Pn
+                M[:, :6, 6:] = FH
+                M[:, 6:, :6] = T(FH)
+                M[:, 6:, 6:] = EH + T(EH) - Pk
+                return (M + T(M)) / 2
+            return _sym(xp([[lam2 * Pn, FH], [FH.T, EH + EH.T - Pk]]))
+        nz, nw = self.Cz.shape[0], self.Bw.shape[-1]
+        CG = self.Cz @ H - self.Dz @ Y
+        Bw = self.Bw[i, f, k]
+        if batched:
+            n = 12 + nw + nz
+            M = np.zeros((H.shape[0], n, n))
+            M[:, :6, :6] = lam2 * Pn
+            M[:, :6, 6:12] = FH
+            M[:, 6:12, :6] = T(FH)
+            M[:, 6:12, 6:12] = EH + T(EH) - Pk
+            M[:, :6, 12:12 + nw] = Bw
+            M[:, 12:12 + nw, :6] = Bw.T
+            M[:, 12:12 + nw, 12:12 + nw] = np.eye(nw)
+            M[:, 6:12, 12 + nw:] = T(CG)
+            M[:, 12 + nw:, 6:12] = CG
+            M[:, 12 + nw:, 12 + nw:] = g[:, None, None] * np.eye(nz)
+            return (M + T(M)) / 2
+        Z = np.zeros
+        return _sym(xp([[lam2 * Pn, FH, Bw, Z((6, nz))],
+                        [FH.T, EH + EH.T - Pk, Z((6, nw)), CG.T],
+                        [Bw.T, Z((nw, 6)), np.eye(nw), Z((nw, nz))],
+                        [Z((nz, 6)), CG, Z((nz, nw)), g * np.eye(nz)]]))
+
+    def block_values(self, blocks, sol, batch=True):
+        """The solution's values of an LMI's blocks (with a batch axis of 1 if ``batch``)."""
+        out = []
+        for kind, idx in blocks:
+            if kind == "g":
+                v = np.array([sol["g"]]) if batch else sol["g"]
+            elif kind == "P":
+                v = sol["P"][idx[0], idx[1]]
+                v = v[None] if batch else v
+            else:
+                v = sol[kind][idx]
+                v = v[None] if batch else v
+            out.append(v)
+        return out
 
     def solve(self, *, route: str = "clarabel"):
         """Solve (minimise gamma^2): ``route="clarabel"`` assembles the conic data directly
@@ -188,10 +237,11 @@ class PeriodicGainProblem:
         raise InputError(f"route: expected 'clarabel' or 'cvxpy', got {route!r}", "route")
 
 
-def periodic_gain_problem(mission, *, phases, decay_rate_w0, angle_weights, control_weight,
+def periodic_gain_problem(mission, *, objective, phases, decay_rate_w0, angle_weights, control_weight,
                           vertices, gain_input, q, solver, margin, fields=None):
     """Validate the options of :func:`design_periodic_lmi` and build the scaled LMI data."""
     mission = load_mission(mission)
+    objective = validate.choice(objective, OBJECTIVES, "objective")
     N = validate.count(phases, "phases", 4, 720)
     alpha = validate.number(decay_rate_w0, "decay_rate_w0", nonnegative=True)
     aw = validate.vector(angle_weights, 3, "angle_weights")
@@ -272,7 +322,7 @@ def periodic_gain_problem(mission, *, phases, decay_rate_w0, angle_weights, cont
         drows.append(cw * np.eye(3))
     keep = np.concatenate([aw > 0, np.ones(3 * (len(rows) - 1), dtype=bool)])
     Cz, Dz = np.vstack(rows)[keep], np.vstack(drows)[keep]
-    params = {"gains": "periodic", "phases": N, "decay_rate_w0": alpha,
+    params = {"gains": "periodic", "objective": objective, "phases": N, "decay_rate_w0": alpha,
               "angle_weights": aw.tolist(), "control_weight": cw,
               "vertices": vertices if isinstance(vertices, str) else inertias.tolist(),
               "gain_input": gain_input, "q": q.tolist(), "solver": solver, "margin": margin,
@@ -281,7 +331,7 @@ def periodic_gain_problem(mission, *, phases, decay_rate_w0, angle_weights, cont
         mission=mission, inertias=inertias, labels=labels, fields=fields, E=E, At=At, Bu=Bu,
         Bw=Bw, Cz=Cz, Dz=Dz, h=h, lam=math.exp(-alpha * h), phases=N, state_scale=S,
         input_unit=input_unit, gain_input=gain_input, q=q, params=params, margin=margin,
-        solver=solver)
+        solver=solver, objective=objective)
 
 
 def verify_periodic_gains(prob: PeriodicGainProblem, sol: dict) -> dict:
@@ -292,19 +342,17 @@ def verify_periodic_gains(prob: PeriodicGainProblem, sol: dict) -> dict:
             raise VerificationError(f"periodic LMI solution: {k} is not finite")
     vm = 0.1 * prob.margin          # the solver meets "> margin I" to its feasibility tolerance
     worst = math.inf
-    H, Y, P, N = sol["H"], sol["Y"], sol["P"], prob.phases
-    g = np.array([sol["g"]])
-    for p in range(len(prob.points)):
-        for k in range(N):
-            M = prob.lmi_numeric(p, k, H[k][None], Y[k][None], P[p, k][None],
-                                 P[p, (k + 1) % N][None], g)[0]
-            m = float(np.linalg.eigvalsh(M).min())
-            worst = min(worst, m)
-            if not m >= vm:
-                i, f = prob.points[p]
-                raise VerificationError(
-                    f"periodic LMI at design point {p} ({prob.labels[i]}, field {f}), phase {k} "
-                    f"fails the numpy re-check: smallest eigenvalue {m:.3g} < {vm:.3g}")
+    for name, key, blocks in prob.lmis():
+        M = prob.evaluate(name, key, prob.block_values(blocks, sol))[0]
+        m = float(np.linalg.eigvalsh(M).min())
+        worst = min(worst, m)
+        if not m >= vm:
+            p, k = key
+            where = (f"design point {p} ({prob.labels[prob.points[p][0]]}, field "
+                     f"{prob.points[p][1]}), phase {k}" if p is not None else f"phase {k}")
+            raise VerificationError(
+                f"periodic LMI '{name}' at {where} fails the numpy re-check: smallest eigenvalue "
+                f"{m:.3g} < {vm:.3g}")
     K = prob.gains_physical(sol["K_hat"])
     design = Design(K=K, q=prob.q, kind="lmi", gain_input=prob.gain_input)
     rho = []
@@ -329,7 +377,7 @@ def verify_periodic_gains(prob: PeriodicGainProblem, sol: dict) -> dict:
             "design_model_rho_bound": prob.lam ** prob.phases}
 
 
-def design_periodic_lmi(mission, *, phases=None, decay_rate_w0=None, angle_weights=None,
+def design_periodic_lmi(mission, *, objective=None, phases=None, decay_rate_w0=None, angle_weights=None,
                         control_weight=None, vertices=None, gain_input=None, q=None, solver=None,
                         margin=None, fields=None) -> Design:
     """Robust periodic state feedback over the inertia box (``rm.design_lmi(m, gains="periodic")``).
@@ -368,7 +416,7 @@ def design_periodic_lmi(mission, *, phases=None, decay_rate_w0=None, angle_weigh
         multipliers at the design points.
     """
     t0 = time.perf_counter()
-    given = {"phases": phases, "decay_rate_w0": decay_rate_w0, "angle_weights": angle_weights,
+    given = {"objective": objective, "phases": phases, "decay_rate_w0": decay_rate_w0, "angle_weights": angle_weights,
              "control_weight": control_weight, "vertices": vertices, "gain_input": gain_input,
              "q": q, "solver": solver, "margin": margin}
     opts = {k: DEFAULTS[k] if v is None else v for k, v in given.items()}
@@ -376,16 +424,23 @@ def design_periodic_lmi(mission, *, phases=None, decay_rate_w0=None, angle_weigh
     sol = prob.solve()
     report = verify_periodic_gains(prob, sol)
     K = prob.gains_physical(sol["K_hat"])
-    gamma = math.sqrt(sol["g"])
+    bound = math.sqrt(sol["g"])
+    decay = (f"for the one-step-per-phase design model at every design point (and the convex hull "
+             f"of the design inertias): decay {prob.lam:.6f} per phase (rho <= "
+             f"{prob.lam ** prob.phases:.4f} per orbit)")
+    if prob.objective == "hinf":
+        proven = (f"{decay} and L2 gain {bound:.4g} from the residual dipole (|m0|-normalised, any "
+                  "direction) and the holding torque to the weighted angles [deg] and input")
+        extra = {"hinf_gamma": bound}
+    else:
+        proven = f"{decay} with every scaled phase gain ||K_hat_k||_2 <= {bound:.4g}"
+        extra = {"gain_bound_scaled": bound,
+                 "gain_norm_scaled": [float(np.linalg.norm(k, 2)) for k in sol["K_hat"]]}
     info = {"synthesis_time_s": time.perf_counter() - t0, "compile_time_s": sol["compile_time_s"],
             "solve_time_s": sol["solve_time_s"], "solver": prob.solver, "status": sol["status"],
-            "n_design_points": len(prob.points), "hinf_gamma": gamma,
+            "n_design_points": len(prob.points), **extra,
             "verification": report,
-            "proven": (f"for the one-step-per-phase design model at every design inertia (and their "
-                       f"convex hull): decay {prob.lam:.6f} per phase (rho <= "
-                       f"{prob.lam ** prob.phases:.4f} per orbit) and L2 gain {gamma:.4g} from the "
-                       "residual dipole (|m0|-normalised, any direction) and the holding torque "
-                       "to the weighted angles [deg] and weighted input"),
+            "proven": proven,
             "not_proven": ("the true loop between the phase nodes and away from the design points "
                            "(run robustmag.certify; the Floquet multipliers at the design points are "
                            "in verification)"),

@@ -6,6 +6,7 @@ import pytest
 
 import robustmag as rm
 from robustmag.design.periodic_lmi import DEFAULTS, periodic_gain_problem, verify_periodic_gains
+from robustmag.design.lmi_formulations import np_block
 from robustmag.errors import InputError
 
 
@@ -21,27 +22,33 @@ def small(goce):
     # nominal + two opposite box vertices, 12 phases: seconds
     V = goce.spacecraft.inertia_box.vertices()
     inertias = np.concatenate([goce.spacecraft.inertia_kgm2[None], V[[0, -1]]])
-    prob = _problem(goce, vertices=inertias)
+    prob = _problem(goce, vertices=inertias, objective="hinf")
     return prob, prob.solve()
 
 
-def test_numeric_lmi_equals_the_block_form(goce):
-    # the solver's data (lmi_numeric) and the block form (cvxpy route) are the same matrices
-    prob = _problem(goce, phases=6)
+@pytest.mark.parametrize("objective", ["gain", "hinf"])
+def test_batched_lmi_equals_the_block_form(goce, objective):
+    # the solver's data and the re-verification (batched numpy) and the cvxpy route (block form
+    # through bmat) evaluate the same matrices
+    prob = _problem(goce, phases=6, objective=objective)
     rng = np.random.default_rng(1)
-    N = prob.phases
-    v = {"H": [rng.normal(size=(6, 6)) for _ in range(N)], "Y": [rng.normal(size=(3, 6)) for _ in range(N)],
-         "P": [[(lambda a: a + a.T)(rng.normal(size=(6, 6))) for _ in range(N)]], "g": 0.7}
-    for _name, (p, k), M in prob.constraint_matrices(v):
-        Mn = prob.lmi_numeric(p, k, v["H"][k][None], v["Y"][k][None], v["P"][p][k][None],
-                              v["P"][p][(k + 1) % N][None], np.array([v["g"]]))[0]
-        np.testing.assert_allclose(Mn, M, rtol=0, atol=1e-12)
+    sol = {"g": 0.7, "H": rng.normal(size=(6, 6, 6)), "Y": rng.normal(size=(6, 3, 6)),
+           "P": (lambda a: a + np.swapaxes(a, -1, -2))(rng.normal(size=(1, 6, 6, 6)))}
+    names = set()
+    for name, key, blocks in prob.lmis():
+        names.add(name)
+        Mb = prob.evaluate(name, key, prob.block_values(blocks, sol))[0]
+        Mblock = prob.evaluate(name, key, prob.block_values(blocks, sol, batch=False),
+                               xp=np_block)
+        np.testing.assert_allclose(Mb, Mblock, rtol=0, atol=1e-12)
+    assert names == ({"decay", "gain"} if objective == "gain" else {"bounded-real"})
 
 
-def test_direct_clarabel_route_matches_cvxpy(goce):
-    # same program, two assemblies (direct conic data vs cvxpy's canonicalisation): the optimal
-    # gamma^2 agrees to the solvers' gap tolerance (1e-7 relative; 1e-4 allows for the scaling)
-    prob = _problem(goce, phases=8)
+@pytest.mark.parametrize("objective", ["gain", "hinf"])
+def test_direct_clarabel_route_matches_cvxpy(goce, objective):
+    # same program, two assemblies (direct conic data vs cvxpy's canonicalisation): the optimum
+    # agrees to the solvers' gap tolerance (1e-7 relative; 1e-4 allows for the scalings)
+    prob = _problem(goce, phases=8, objective=objective)
     a = prob.solve(route="clarabel")
     b = prob.solve(route="cvxpy")
     assert a["g"] == pytest.approx(b["g"], rel=1e-4)
@@ -131,10 +138,22 @@ def test_verification_rejects_a_tampered_solution(small):
         verify_periodic_gains(prob, bad)
 
 
+def test_gain_objective_bounds_every_phase_gain(goce):
+    # "gain": the smallest bound kappa with ||K_hat_k|| <= kappa that meets the decay; the
+    # bound holds (H^T H >= H + H^T - I) and is attained by some phase to within a few percent
+    prob = _problem(goce, phases=12, objective="gain")
+    sol = prob.solve()
+    norms = np.linalg.norm(sol["K_hat"], 2, axis=(1, 2))
+    kappa = np.sqrt(sol["g"])
+    assert norms.max() <= kappa * (1 + 1e-6)
+    assert norms.max() >= 0.5 * kappa
+    verify_periodic_gains(prob, sol)
+
+
 def test_design_lmi_periodic_returns_a_periodic_design(goce):
     d = rm.design_lmi(goce, gains="periodic", phases=12, vertices="nominal")
     assert d.periodic and d.gains.shape == (12, 3, 6) and d.gain_input == "dipole"
-    assert d.parameters["gains"] == "periodic"
+    assert d.parameters["gains"] == "periodic" and d.parameters["objective"] == "gain"
     rho = rm.PeriodicLoop(goce, d).multipliers().spectral_radius
     assert float(np.max(rho)) < 1
     assert d.info["verification"]["floquet_rho_worst"] == pytest.approx(float(np.max(rho)), rel=1e-6)
