@@ -64,7 +64,7 @@ OBJECTIVES = ("gain", "hinf")
 
 DEFAULTS = {
     "objective": "gain",
-    "phases": 48, "decay_rate_w0": 0.12, "angle_weights": (1.0, 1.0, 1.0),
+    "phases": 48, "decay_rate_w0": 0.3, "angle_weights": (1.0, 1.0, 1.0),
     "control_weight": 0.02, "vertices": "box+nominal", "gain_input": "dipole",
     "q": (1.0, 1.0, 1.0), "solver": "CLARABEL", "margin": 1e-6,
 }

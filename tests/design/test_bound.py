@@ -56,8 +56,11 @@ def test_goce_bound_is_about_053_deg(box_bound, vertices):
 
 def test_no_shipped_design_beats_the_bound(goce, box_bound, vertices, lqr):
     bound = np.array([v.max_angle_deg for v in box_bound.per_vertex])
-    for design in (rm.load_design("goce-tuned"), lqr):
-        ss = rm.steady_state(goce, design, inertia=vertices, steps_per_orbit=400)
+    from robustmag.design.files import designs_for
+    shipped = list(designs_for("goce").values())
+    assert len(shipped) >= 2                      # every shipped GOCE design, constant and periodic
+    for design in (*shipped, lqr):
+        ss = rm.steady_state(goce, design, inertia=vertices, steps_per_orbit=480)
         assert np.all(ss.stable)
         # the comparison holds only for designs within the LP's dipole limit
         assert np.all(ss.peak_dipole_Am2 <= 400)

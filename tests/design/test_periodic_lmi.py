@@ -178,3 +178,28 @@ def test_gains_value_and_periodic_only_options(goce):
         rm.design_lmi(goce, gains="scheduled")
     with pytest.raises(InputError, match="only for gains='periodic'"):
         rm.design_lmi(goce, gain_input="dipole")
+
+
+def test_shipped_periodic_lmi_design_is_certified_over_the_box(goce):
+    # the pure robust periodic LMI (no tuning), shipped with its provenance: certified worst rho
+    # <= 0.5 over nominal + centre + 32 vertices + 500 samples + search, continuous and as the
+    # 1 s sampled-data controller; the recorded certificates are what certify computes now
+    d = rm.load_design("goce-periodic-lmi")
+    assert d.periodic and d.kind == "lmi" and d.parameters["gains"] == "periodic"
+    rec = d.info["provenance"]["certificates"]
+    for ts, key in ((None, "continuous"), (1.0, "sampled_1s")):
+        c = rm.certify(goce, d, samples=500, seed=0, sample_time_s=ts)
+        assert c.verdict == "stable" and c.worst_rho <= 0.5
+        assert c.worst_rho == pytest.approx(rec[key]["worst_rho"], rel=1e-6)
+
+
+@pytest.mark.slow
+def test_shipped_periodic_lmi_design_is_reproduced_by_the_synthesis(goce):
+    # design_lmi(gains="periodic") with its defaults rebuilds the shipped gain (same program; the
+    # interior-point path may differ in the last digits across machines, hence the certificate
+    # comparison rather than bitwise K)
+    d = rm.design_lmi(goce, gains="periodic")
+    shipped = rm.load_design("goce-periodic-lmi")
+    assert d.parameters == shipped.parameters
+    rho = lambda x: float(np.max(rm.PeriodicLoop(goce, x).multipliers().spectral_radius))  # noqa: E731
+    assert rho(d) == pytest.approx(rho(shipped), rel=1e-3)
