@@ -3,9 +3,10 @@
 Prints one JSON object. The full synthesis ``rm.design_lmi(goce, gains="periodic", ...)`` (box
 vertices + nominal, ``--phases`` phases) is timed with its assembly ("compile") and Clarabel
 solve times reported separately. The naive baseline is the same program through cvxpy's
-canonicalisation; it is timed in the same run on a reduced problem (``--naive-points`` design
-inertias) and its compile time per LMI block is extrapolated to the full problem; the optimal
-values of the two routes on the reduced problem are compared.
+canonicalisation: its compile time (``get_problem_data``) is measured in the same run on a
+reduced problem (``--naive-points`` design inertias) and extrapolated per LMI block to the full
+problem, against the direct assembly of the full problem; both routes are solved on the reduced
+problem and their optima compared. (The solve itself is Clarabel's in both routes.)
 
     python benchmarks/periodic_lmi.py [--phases 48] [--objective gain] [--naive-points 2]
 """
@@ -20,6 +21,7 @@ import time
 import numpy as np
 
 import robustmag as rm
+from robustmag.design.lmi_solver import build_periodic_gains_cvxpy
 from robustmag.design.periodic_lmi import DEFAULTS, periodic_gain_problem
 
 
@@ -42,7 +44,11 @@ def main(argv=None):
     t2 = time.perf_counter()
     naive = prob.solve(route="cvxpy")
     t3 = time.perf_counter()
-    blocks_full = len(V) * args.phases
+    problem, _ = build_periodic_gains_cvxpy(prob)
+    problem.get_problem_data("CLARABEL")
+    t4 = time.perf_counter()
+    full = periodic_gain_problem(m, **dict(opts, vertices="box+nominal"))
+    blocks_full = len(full.lmis())
     blocks_small = len(prob.lmis())
     print(json.dumps({
         "benchmark": "periodic_lmi", "phases": args.phases, "objective": args.objective,
@@ -51,10 +57,12 @@ def main(argv=None):
         "clarabel_solve_s": d.info["solve_time_s"],
         "floquet_rho_worst_design_points": d.info["verification"]["floquet_rho_worst"],
         "reduced": {"design_points": len(small), "lmi_blocks": blocks_small,
-                    "direct_s": t2 - t1, "cvxpy_s": t3 - t2,
+                    "direct_s": t2 - t1, "cvxpy_s": t3 - t2, "cvxpy_compile_s": t4 - t3,
                     "optimum_direct": direct["g"], "optimum_cvxpy": naive["g"],
                     "relative_difference": abs(direct["g"] - naive["g"]) / abs(naive["g"])},
-        "cvxpy_extrapolated_full_s": (t3 - t2) * blocks_full / blocks_small,
+        "lmi_blocks_full": blocks_full,
+        "cvxpy_compile_extrapolated_full_s": (t4 - t3) * blocks_full / blocks_small,
+        "direct_assembly_full_s": d.info["compile_time_s"],
     }, indent=2))
 
 

@@ -189,14 +189,10 @@ def _periodic_result(prob, H, Y, P, g, status, **timing) -> dict:
     return {"H": H, "Y": Y, "P": P, "g": float(g), "K_hat": K_hat, "status": status, **timing}
 
 
-def solve_periodic_gains_cvxpy(prob) -> dict:
-    """The robust periodic LMI through cvxpy (an independent route for tests; slow to compile).
-
-    Same returns and status rules as :func:`solve_periodic_gains`.
-    """
+def build_periodic_gains_cvxpy(prob):
+    """The cvxpy problem of the robust periodic LMI and its variables ``(problem, v)``."""
     import cvxpy as cp
     N, npts = prob.phases, len(prob.points)
-    t0 = time.perf_counter()
     v = {"g": cp.Variable(nonneg=True), "H": [cp.Variable((6, 6)) for _ in range(N)],
          "Y": [cp.Variable((3, 6)) for _ in range(N)],
          "P": [[cp.Variable((6, 6), symmetric=True) for _ in range(N)] for _ in range(npts)]}
@@ -211,7 +207,17 @@ def solve_periodic_gains_cvxpy(prob) -> dict:
     for name, key, blocks in prob.lmis():
         M = prob.evaluate(name, key, [var(*b) for b in blocks], xp=bmat)
         cons.append(M >> prob.margin * np.eye(M.shape[0]))
-    problem = cp.Problem(cp.Minimize(v["g"]), cons)
+    return cp.Problem(cp.Minimize(v["g"]), cons), v
+
+
+def solve_periodic_gains_cvxpy(prob) -> dict:
+    """The robust periodic LMI through cvxpy (an independent route for tests; slow to compile).
+
+    Same returns and status rules as :func:`solve_periodic_gains`.
+    """
+    import cvxpy as cp
+    t0 = time.perf_counter()
+    problem, v = build_periodic_gains_cvxpy(prob)
     other = "SCS" if prob.solver == "CLARABEL" else "CLARABEL"
     try:
         problem.solve(solver=prob.solver, **SOLVER_OPTIONS[prob.solver])
@@ -333,8 +339,10 @@ def solve_periodic_gains(prob) -> dict:
     if "Infeasible" in status:
         raise InfeasibleDesign(
             f"periodic LMI infeasible ({status}, CLARABEL) at {npts} design points with "
-            f"decay_rate_w0={prob.params['decay_rate_w0']}, phases={N}: lower decay_rate_w0 or "
-            "raise phases", status, "CLARABEL")
+            f"decay_rate_w0={prob.params['decay_rate_w0']}, phases={N}"
+            + (f", gain_bound={prob.gain_bound}" if prob.gain_bound is not None else "")
+            + ": lower decay_rate_w0, raise phases"
+            + (" or raise gain_bound" if prob.gain_bound is not None else ""), status, "CLARABEL")
     if status != "Solved":
         raise SolverFailure(f"CLARABEL returned status {status!r} on the periodic LMI (only "
                             "'Solved' is accepted); try solve(route='cvxpy') with solver='SCS'",

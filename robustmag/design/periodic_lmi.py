@@ -120,6 +120,7 @@ class PeriodicGainProblem:
     margin: float
     solver: str
     objective: str = "gain"
+    gain_bound: float | None = None
 
     @property
     def points(self):
@@ -147,6 +148,9 @@ class PeriodicGainProblem:
         if self.objective == "gain":
             for k in range(N):
                 out.append(("gain", (None, k), [("g", 0), ("H", k), ("Y", k)]))
+        elif self.gain_bound is not None:
+            for k in range(N):
+                out.append(("gain-bound", (None, k), [("H", k), ("Y", k)]))
         return out
 
     def evaluate(self, name, key, values, *, xp=np):
@@ -158,8 +162,13 @@ class PeriodicGainProblem:
         """
         p, k = key
         batched = xp is np
-        if name == "gain":
-            g, H, Y = values
+        if name in ("gain", "gain-bound"):
+            if name == "gain":
+                g, H, Y = values
+            else:
+                H, Y = values
+                g = (np.full(H.shape[0], self.gain_bound ** 2) if batched
+                     else self.gain_bound ** 2)
             if batched:
                 n = H.shape[0]
                 M = np.zeros((n, 9, 9))
@@ -238,7 +247,7 @@ class PeriodicGainProblem:
 
 
 def periodic_gain_problem(mission, *, objective, phases, decay_rate_w0, angle_weights, control_weight,
-                          vertices, gain_input, q, solver, margin, fields=None):
+                          vertices, gain_input, q, solver, margin, fields=None, gain_bound=None):
     """Validate the options of :func:`design_periodic_lmi` and build the scaled LMI data."""
     mission = load_mission(mission)
     objective = validate.choice(objective, OBJECTIVES, "objective")
@@ -259,6 +268,11 @@ def periodic_gain_problem(mission, *, objective, phases, decay_rate_w0, angle_we
     if solver not in ("CLARABEL", "SCS"):
         raise InputError(f"solver: expected 'CLARABEL' or 'SCS', got {solver!r}", "solver")
     margin = validate.number(margin, "margin", nonnegative=True)
+    if gain_bound is not None:
+        if objective != "hinf":
+            raise InputError("gain_bound: only with objective='hinf' (objective='gain' minimises "
+                             "the gain bound itself)", "gain_bound")
+        gain_bound = validate.number(gain_bound, "gain_bound", positive=True)
     inertias, labels = design_inertias(mission, vertices)
     if fields is None:
         fields = [PeriodicLoop(mission, np.zeros((3, 6)), gain_input="dipole").field]
@@ -326,12 +340,13 @@ def periodic_gain_problem(mission, *, objective, phases, decay_rate_w0, angle_we
               "angle_weights": aw.tolist(), "control_weight": cw,
               "vertices": vertices if isinstance(vertices, str) else inertias.tolist(),
               "gain_input": gain_input, "q": q.tolist(), "solver": solver, "margin": margin,
+              "gain_bound": gain_bound,
               "fields": [f.to_dict() if hasattr(f, "to_dict") else repr(f) for f in fields]}
     return PeriodicGainProblem(
         mission=mission, inertias=inertias, labels=labels, fields=fields, E=E, At=At, Bu=Bu,
         Bw=Bw, Cz=Cz, Dz=Dz, h=h, lam=math.exp(-alpha * h), phases=N, state_scale=S,
         input_unit=input_unit, gain_input=gain_input, q=q, params=params, margin=margin,
-        solver=solver, objective=objective)
+        solver=solver, objective=objective, gain_bound=gain_bound)
 
 
 def verify_periodic_gains(prob: PeriodicGainProblem, sol: dict) -> dict:
@@ -379,7 +394,7 @@ def verify_periodic_gains(prob: PeriodicGainProblem, sol: dict) -> dict:
 
 def design_periodic_lmi(mission, *, objective=None, phases=None, decay_rate_w0=None, angle_weights=None,
                         control_weight=None, vertices=None, gain_input=None, q=None, solver=None,
-                        margin=None, fields=None) -> Design:
+                        margin=None, fields=None, gain_bound=None) -> Design:
     """Robust periodic state feedback over the inertia box (``rm.design_lmi(m, gains="periodic")``).
 
     Parameters (None = :data:`DEFAULTS`)
@@ -403,6 +418,9 @@ def design_periodic_lmi(mission, *, objective=None, phases=None, decay_rate_w0=N
     solver : {"CLARABEL", "SCS"}
     margin : float
         Strictness of the LMIs (``> margin I``).
+    gain_bound : float, optional
+        With ``objective="hinf"``: also require ``||K_hat_k||_2 <= gain_bound`` (scaled units) at
+        every phase.
     fields : field object or list of them, optional
         Fields of the design points (inertias x fields); default the mission's periodic field.
         A list of fitted periodic fields makes the gain robust over a field family.
@@ -420,7 +438,7 @@ def design_periodic_lmi(mission, *, objective=None, phases=None, decay_rate_w0=N
              "control_weight": control_weight, "vertices": vertices, "gain_input": gain_input,
              "q": q, "solver": solver, "margin": margin}
     opts = {k: DEFAULTS[k] if v is None else v for k, v in given.items()}
-    prob = periodic_gain_problem(mission, fields=fields, **opts)
+    prob = periodic_gain_problem(mission, fields=fields, gain_bound=gain_bound, **opts)
     sol = prob.solve()
     report = verify_periodic_gains(prob, sol)
     K = prob.gains_physical(sol["K_hat"])

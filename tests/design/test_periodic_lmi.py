@@ -203,3 +203,13 @@ def test_shipped_periodic_lmi_design_is_reproduced_by_the_synthesis(goce):
     assert d.parameters == shipped.parameters
     rho = lambda x: float(np.max(rm.PeriodicLoop(goce, x).multipliers().spectral_radius))  # noqa: E731
     assert rho(d) == pytest.approx(rho(shipped), rel=1e-3)
+
+
+def test_hinf_with_a_gain_bound_keeps_every_phase_gain_below_it(goce):
+    prob = _problem(goce, phases=8, objective="hinf", gain_bound=10.0, decay_rate_w0=0.12)
+    sol = prob.solve()
+    assert np.linalg.norm(sol["K_hat"], 2, axis=(1, 2)).max() <= 10.0 * (1 + 1e-6)
+    unbounded = _problem(goce, phases=8, objective="hinf", decay_rate_w0=0.12).solve()
+    assert sol["g"] >= unbounded["g"] * (1 - 1e-6)       # a constraint cannot lower the optimum
+    with pytest.raises(InputError, match="gain_bound"):
+        _problem(goce, phases=8, objective="gain", gain_bound=5.0)
