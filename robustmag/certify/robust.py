@@ -246,6 +246,13 @@ def certify(mission, design, *, samples: int = 500, seed: int = 0, vertices: boo
 
     resolution = {}
     notes = []
+    base.require_periodic_field("Floquet certificates")
+    field_notes = []
+    model = getattr(getattr(mission, "field", None), "model", "dipole")
+    if model != "dipole" and getattr(base.field, "periodic", True):
+        field_notes.append(f"the mission's field is {model!r} (not periodic): this certificate covers "
+                     f"the periodic field {base.field!r} only; for the real field see "
+                     "rm.field_family and rm.joint_spectral_radius")
 
     def evaluate(J, eig="product", explore=False):
         # the first (nominal) evaluation refines adaptively; later batches start from the
@@ -399,6 +406,7 @@ def certify(mission, design, *, samples: int = 500, seed: int = 0, vertices: boo
     if notes:
         warnings.warn(f"certify: {notes[0]} (the error estimates in the certificate carry it)",
                       RuntimeWarning, stacklevel=2)
+    notes = notes + field_notes
     return Certificate(
         verdict=verdict, nominal_rho=float(groups["nominal"]["rho"][0]),
         nominal_error=float(groups["nominal"]["error"][0]), worst_rho=best_r,

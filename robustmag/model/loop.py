@@ -343,6 +343,16 @@ class PeriodicLoop:
             return torque, dipole_command(torque, b)
         return np.cross(u, b), u
 
+    def require_periodic_field(self, what: str) -> None:
+        """Raise :class:`InputError` if the loop's field is not periodic (``field.periodic``)."""
+        if not getattr(self.field, "periodic", True):
+            raise InputError(
+                f"{what} need a periodic field, but this loop's field is "
+                f"{getattr(self.field, 'name', type(self.field).__name__)!r} (not periodic with "
+                "the orbit): certify or design on the periodic model (the default "
+                "rm.load_mission(name)), on members of rm.field_family(mission), or bound the real "
+                "loop with rm.joint_spectral_radius", "field")
+
     def bandwidth_rad_s(self, samples: int = 64) -> float:
         """Largest frozen-time closed-loop eigenvalue modulus [rad/s] over the orbit and batch
         (at ``samples`` equally spaced times ``k T / samples``)."""
@@ -380,6 +390,7 @@ class PeriodicLoop:
         overflow) returns ``spectral_radius = inf`` with ``error_estimate = inf``: a verdict of
         "undecided", never "stable".
         """
+        self.require_periodic_field("Floquet multipliers")
         if sample_time_s is not None:
             if method is None:
                 method = "exact" if hasattr(self.field, "harmonics") else DEFAULT_METHOD

@@ -22,7 +22,7 @@ import numpy as np
 
 from .. import validate
 from ..errors import InputError
-from ..model.field import DipoleField
+from ..model.field import DipoleField, field_for
 
 #: Largest relative difference accepted between a field's ``period_s`` and the mission's orbit
 #: period (the field must describe the simulated orbit).
@@ -65,9 +65,19 @@ def check_field(field, mission, name: str = "field"):
     return field
 
 
-def resolve_field(mission, loop, field):
-    """The field of a simulation: ``field`` if given, else the loop's (the mission's dipole)."""
-    return check_field(loop.field if field is None else field, mission)
+def default_field(mission, design):
+    """The field a simulation uses when none is given: a loop's own field, else the mission's
+    (its ``[field] model``: the periodic dipole unless the mission says ``"igrf"`` or
+    ``"tilted-dipole"``, e.g. ``rm.load_mission("goce", field="igrf")``)."""
+    from ..model.loop import PeriodicLoop
+    if isinstance(design, PeriodicLoop):
+        return design.field
+    return field_for(mission)
+
+
+def resolve_field(mission, design, field):
+    """The field of a simulation: ``field`` if given, else :func:`default_field`."""
+    return check_field(default_field(mission, design) if field is None else field, mission)
 
 
 def start_offset(t0_s) -> float:

@@ -23,7 +23,7 @@ from ..errors import InputError
 from ..mission import check_inertia, load_mission
 from ..model.allocation import saturate
 from ..model.loop import PeriodicLoop
-from .fields import check_field, describe, is_dipole, is_periodic, start_offset
+from .fields import check_field, default_field, describe, is_dipole, is_periodic, start_offset
 from .fields import tabulate
 from .linear_tabulated import control_histories, rk4_steps, tabulated_maps
 from .result import TUMBLE_DEG, SimulationResult, check_tumble_deg
@@ -58,7 +58,7 @@ def linear_loop(mission, design, inertia=None, residual_dipole_Am2=None,
     """The :class:`PeriodicLoop` of a simulation: the design on the simulated inertia(s).
 
     ``field``: the field object (default the design's when it is a loop, else the mission's
-    dipole).
+    field, :func:`robustmag.simulation.fields.default_field`).
     """
     J = _check_inertia_batch(mission, inertia)
     if isinstance(design, PeriodicLoop):
@@ -67,7 +67,8 @@ def linear_loop(mission, design, inertia=None, residual_dipole_Am2=None,
                             residual_dipole_Am2=(design.residual_dipole_Am2
                                                  if residual_dipole_Am2 is None else residual_dipole_Am2),
                             holding_torque=holding_torque)._labelled(design.label)
-    return PeriodicLoop(mission, design, field=field, inertias=J,
+    return PeriodicLoop(mission, design, field=default_field(mission, design) if field is None
+                        else field, inertias=J,
                         residual_dipole_Am2=residual_dipole_Am2, holding_torque=holding_torque)
 
 

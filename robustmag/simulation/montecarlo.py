@@ -26,7 +26,7 @@ from ..mission import load_mission
 from ..model.loop import PeriodicLoop, gain_of, residual_dipole
 from ..serialize import jsonable
 from . import parallel
-from .fields import MemoField, TableField, check_field, describe, is_dipole
+from .fields import MemoField, TableField, check_field, default_field, describe, is_dipole
 from .result import TUMBLE_DEG, SimulationResult, beyond_small_angles, check_tumble_deg
 
 MC_MODELS = ("nonlinear", "linear")
@@ -405,7 +405,7 @@ def monte_carlo(mission, design, samples: int = 500, orbits: float = 10.0, seed:
         warnings.simplefilter("ignore")
         gains, q, gain_input = gain_of(design, mission)
         loop0 = design if isinstance(design, PeriodicLoop) else PeriodicLoop(mission, design)
-    resolved = check_field(loop0.field if field is None else field, mission)
+    resolved = check_field(default_field(mission, design) if field is None else field, mission)
     field_info = describe(resolved)
     sim_field = field                        # None: the simulator's default (bit-identical)
     if not is_dipole(resolved):

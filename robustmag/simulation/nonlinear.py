@@ -198,7 +198,7 @@ def simulate_nonlinear(mission, design, *, orbits: float = 10.0, residual_dipole
     mission = load_mission(mission)
     orbits = validate.number(orbits, "orbits", positive=True, unit="orbits")
     loop = design if isinstance(design, PeriodicLoop) else PeriodicLoop(mission, design)
-    field = resolve_field(mission, loop, field)
+    field = resolve_field(mission, design, field)
     loop = with_field(mission, loop, field)
     t0 = start_offset(t0_s)
     tumble_deg = check_tumble_deg(tumble_deg)

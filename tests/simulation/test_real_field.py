@@ -366,3 +366,23 @@ def test_memo_field_evaluates_each_grid_once(goce, dipole):
     assert calls == [11] and not simfields.is_dipole(memo) and memo.periodic is False
     import pickle
     assert pickle.loads(pickle.dumps(memo))._memo == {}
+
+
+def test_a_real_field_mission_is_simulated_in_its_field_and_certified_on_the_periodic_model():
+    # rm.load_mission(name, field="igrf"): simulations use that field by default; certificates
+    # (which need a periodic field) cover the periodic dipole model and say so; a loop that
+    # carries the real field is refused by certify and by the periodic steady state
+    real = rm.load_mission("goce", field="igrf")
+    d = rm.load_design("goce-tuned")
+    sim = rm.simulate(real, d, orbits=0.05, model="nonlinear")
+    assert sim.inputs["field"]["model"] == "igrf"
+    lin = rm.simulate(real, d, orbits=0.05, model="linear")
+    assert lin.inputs["field"]["model"] == "igrf"
+    cert = rm.certify(real, d, samples=2, search=False)
+    assert any("'igrf'" in n and "periodic field" in n for n in cert.notes)
+    loop = rm.PeriodicLoop(real, d, field=rm.field_for(real))
+    with pytest.raises(rm.InputError) as exc:
+        rm.certify(real, loop, samples=2, search=False)
+    assert exc.value.field == "field" and "joint_spectral_radius" in str(exc.value)
+    with pytest.raises(rm.InputError):
+        rm.steady_state(real, d)
