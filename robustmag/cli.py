@@ -7,7 +7,7 @@ Subcommands (``robustmag <command> --help`` for each)::
     robustmag certify MISSION design.json [--samples N] [--seed S] [--sample-time TS] -o DIR
     robustmag simulate MISSION design.json [--nonlinear] [--orbits N] [--residual-dipole X Y Z]
                        [--monte-carlo N [--seed S]] -o DIR
-    robustmag study thesis|lqr-vs-lmi|robustness -o DIR [--quick]
+    robustmag study thesis|lqr-vs-lmi|robustness|real-field -o DIR [--quick]
 
 MISSION is a shipped mission name (``robustmag missions``) or the path of a mission TOML file.
 ``--json`` prints machine-readable results on stdout (human messages otherwise); progress bars go
@@ -40,7 +40,7 @@ from .cli_checks import (_finite_float, _key_value, _nonneg_float, _nonneg_int, 
                          _positive_float)
 
 PROG = "robustmag"
-STUDIES = ("thesis", "lqr-vs-lmi", "robustness")
+STUDIES = ("thesis", "lqr-vs-lmi", "robustness", "real-field")
 DESIGN_KINDS = ("lqr", "wood-chen", "lmi")
 GAMMA_BAR_CHOICES = ("corrected", "quadrature", "thesis")   # robustmag.model.averaging
 
@@ -423,16 +423,19 @@ def _monte_carlo(args, mission, design, folder, rd, model, opts) -> int:
     paths = write_report_folder(folder, lambda tmp: monte_carlo_report(
         mc, mission, design, tmp, design_file=args.design, command=args.command_line,
         elapsed_s=time.perf_counter() - t0))
+    from .report.builders import monte_carlo_counts
     summ = mc.summary
-    n_div = int(summ["n_diverged"])
+    counts = monte_carlo_counts(mc)
     worst_amp = np.asarray(summ["steady_amplitude_deg"]["worst"], dtype=float)
-    _out(args, f"Monte Carlo, {mc.n_runs} {model} runs of {args.orbits:g} orbits: {n_div} diverged "
-               "or left the small-angle range (|angle| > 90 deg); worst steady roll/pitch/yaw "
+    _out(args, f"Monte Carlo, {mc.n_runs} {model} runs of {args.orbits:g} orbits: "
+               f"{counts['text']}; worst steady roll/pitch/yaw "
                f"{', '.join(f'{a:.3g}' for a in worst_amp)} deg ({mc.worst_label})\n"
                + _report_message(paths),
-         {"model": model, "n_runs": mc.n_runs, "n_diverged": n_div, "worst_label": mc.worst_label,
-          "summary": summ, "report": _paths_dict(paths)})
-    return 1 if n_div else 0
+         {"model": model, "n_runs": mc.n_runs, "n_diverged": counts["n_diverged"],
+          "n_tumbled": counts["n_tumbled"], "n_beyond_90deg": counts["n_beyond_90deg"],
+          "failed": counts["failed"], "worst_label": mc.worst_label, "summary": summ,
+          "report": _paths_dict(paths)})
+    return 1 if counts["failed"] else 0
 
 
 def cmd_study(args) -> int:
@@ -608,7 +611,8 @@ def build_parser() -> argparse.ArgumentParser:
     sp = sub.add_parser("study", help="run a study and write its report",
                         description="Run one of the packaged studies and write its report folder.")
     sp.add_argument("name", choices=STUDIES, metavar="{" + ",".join(STUDIES) + "}",
-                    help="thesis (reproduce the thesis's figures), lqr-vs-lmi, robustness")
+                    help="thesis (reproduce the thesis's figures), lqr-vs-lmi, robustness, "
+                         "real-field (the designs in IGRF-14)")
     sp.add_argument("-o", "--output", required=True, metavar="DIR", help="report folder")
     sp.add_argument("--quick", action="store_true", help="reduced settings (fast, for tests)")
     add_json(sp)

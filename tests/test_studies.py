@@ -1,9 +1,11 @@
-"""The thesis reproduction study runs end to end on small settings and writes its report."""
+"""The studies run end to end on small settings and write their reports."""
 
 import json
 import subprocess
 import sys
 from pathlib import Path
+
+import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -51,3 +53,53 @@ def test_lqr_vs_lmi_study_quick(tmp_path):
                 assert r["certificate"] == "stable" and r["worst rho (box)"] <= 0.9
             if r["certificate"] != "stable":
                 assert not r["meets rho <= 0.9"]
+
+
+def test_real_field_study_quick(tmp_path):
+    # the whole study on reduced settings (2 samples, 1 epoch, 5 orbits, JSR over 4 orbits at
+    # 2 vertices, 3 family members, the LMI at the nominal inertia): a smoke test of the path
+    from robustmag.cli import build_parser
+    from robustmag.studies.real_field import run
+    args = build_parser().parse_args(["study", "real-field", "-o", str(tmp_path / "x"), "--quick"])
+    assert args.name == "real-field" and args.quick
+    out = run(tmp_path / "rf", quick=True, progress=False)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["rf"]      # atomic: no temporary left
+    md = (out / "report.md").read_text()
+    for heading in ("## Summary", "## The field: package dipole against IGRF-14",
+                    "## Nonlinear Monte Carlo in IGRF-14 and in the dipole",
+                    "## Certificates: which field each one covers",
+                    "## How far from the best any controller could do", "## Proven vs sampled"):
+        assert heading in md
+    assert "data:image/png;base64" in (out / "report.html").read_text()
+    assert {p.name for p in (out / "figures").iterdir()} == {"field_error.png",
+                                                            "orbit_amplitudes.png"}
+    doc = json.loads((out / "results.json").read_text())
+    res = doc["results"]
+    names = [r["design"] for r in res["summary"]]
+    assert names[:3] == ["thesis LQR (q1=13)", "goce-tuned", "periodic LQR"]
+    assert names[3].startswith("robust periodic LMI") and len(names) == 4
+    assert len(res["field_error"]) == 16                      # the orbits of one day
+    assert all(0.9 < r["RMS |b| ratio"] < 1.1 for r in res["field_error"])
+    mc = [r for r in res["monte_carlo"] if r.get("box runs")]
+    assert len(mc) == 8 and {r["field"] for r in mc} == {"IGRF-14", "dipole"}
+    assert all(r["box runs"] == 34 and 0 <= r["tumbled"] <= 34 for r in mc)
+    floor = res["performance_bound"]["max_angle_deg"]
+    assert 0 < floor < 1 and res["monte_carlo"][-1]["worst roll [deg]"] == floor
+    for r in res["certificates"]:
+        assert r["JSR verdict"] in ("stable", "unstable", "undecided", "failed")
+        assert r["JSR lower"] <= r["JSR upper"] * (1 + 1e-9)
+    inp = doc["provenance"]["inputs"]
+    assert inp["quick"] and inp["monte_carlo"]["seed"] == 0 and inp["monte_carlo"]["epochs"] == 1
+    assert inp["designs"][names[3]]["objective"] == "hinf"
+
+
+@pytest.mark.parametrize("kw, field", [({"orbits": 3.0}, "orbits"), ({"days": 0.01}, "days"),
+                                       ({"days": 400.0}, "days"), ({"samples": -1}, "samples"),
+                                       ({"epochs": 0}, "epochs"), ({"seed": 1.5}, "seed"),
+                                       ({"quick": "yes"}, "quick")])
+def test_real_field_study_rejects_bad_settings(kw, field):
+    from robustmag.errors import InputError
+    from robustmag.studies.real_field import compute
+    with pytest.raises(InputError) as exc:
+        compute("goce", **kw)
+    assert exc.value.field == field

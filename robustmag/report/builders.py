@@ -1,4 +1,4 @@
-"""Report builders of the command line: certificate, simulation and Monte Carlo reports.
+"""Report builders: certificate, simulation and Monte Carlo reports, the real-field study.
 
 Each builder takes the computed results (a :class:`~robustmag.certify.robust.Certificate`,
 :class:`~robustmag.simulation.result.SimulationResult` runs, a
@@ -19,7 +19,8 @@ from .render import Report
 
 __all__ = ["FAILED_OUTCOMES", "VERDICT_TEXT", "averaged_poles_text", "certificate_failure_report",
            "certificate_notes", "certificate_plots",
-           "certificate_report", "loop_description", "monte_carlo_report", "run_outcome",
+           "certificate_report", "loop_description", "monte_carlo_counts", "monte_carlo_report",
+           "real_field_report", "run_outcome",
            "simulation_report", "zero_width_box_note"]
 
 #: One sentence per certificate verdict.
@@ -292,6 +293,40 @@ def simulation_report(runs: dict, model: str, mission, design, folder, *, orbits
 
 # --------------------------------------------------------------------------- Monte Carlo
 
+def monte_carlo_counts(mc) -> dict:
+    """How many box runs of a Monte Carlo failed, and how.
+
+    Parameters
+    ----------
+    mc : MonteCarloResult
+        The Monte Carlo (its ``metrics`` and ``summary``).
+
+    Returns
+    -------
+    dict
+        ``n_runs`` (box runs); ``n_diverged`` (non-finite state); ``n_beyond_90deg`` (diverged
+        or some |angle| beyond 90 deg: the linear model's small-angle range left, the runs the
+        summary counts as +inf); ``n_tumbled`` (diverged or some |angle| beyond
+        ``tumble_deg``); ``tumble_deg`` [deg]; ``failed`` (some run tumbled, diverged or went
+        beyond 90 deg: the failed check of ``robustmag simulate --monte-carlo``); ``text``, one
+        sentence with the counts.
+    """
+    from ..simulation.result import beyond_small_angles
+
+    box = np.asarray(mc.box_mask)
+    beyond = beyond_small_angles(mc.metrics["diverged"], mc.metrics["max_angle_deg"])[box]
+    summ = mc.summary
+    n_div, n_tum = int(summ["n_diverged"]), int(summ["n_tumbled"])
+    tumble = float(mc.inputs.get("tumble_deg", 30.0))
+    n_beyond = int(np.sum(beyond))
+    text = (f"{n_tum} of {int(summ['n_runs'])} box runs tumbled (|angle| > {tumble:g} deg or a "
+            f"non-finite state), {n_beyond} went beyond 90 deg, {n_div} diverged (non-finite "
+            "state)")
+    return {"n_runs": int(summ["n_runs"]), "n_diverged": n_div, "n_tumbled": n_tum,
+            "n_beyond_90deg": n_beyond, "tumble_deg": tumble,
+            "failed": bool(n_tum or n_beyond or n_div), "text": text}
+
+
 def monte_carlo_report(mc, mission, design, folder, *, design_file=None, command=None,
                        elapsed_s: float | None = None) -> Report:
     """Report of a Monte Carlo over the inertia box (thesis (Introzzi 2010, see
@@ -321,8 +356,8 @@ def monte_carlo_report(mc, mission, design, folder, *, design_file=None, command
                                  title=f"{design.label}: {int(box.sum())} {model} runs over "
                                        "the inertia box",
                                  vlines=nominal_line),
-         "Steady roll amplitude over the box runs (vertices and uniform samples); diverged runs are "
-         "counted as non-finite."),
+         "Steady roll amplitude over the box runs (vertices and uniform samples); runs that "
+         "diverged or went beyond 90 deg are counted as non-finite."),
         (plotting.plot_dipoles_torques(mc.worst, folder / "dipoles_torques_worst.png",
                                        title=f"{design.label}: worst run ({mc.worst_label})",
                                        m_max_Am2=mission.magnetorquers.m_max_Am2),
@@ -343,10 +378,16 @@ def monte_carlo_report(mc, mission, design, folder, *, design_file=None, command
                          f"uniform samples (seed {seed}); residual dipole {rd} A m². "
                          "The statistics are over the box runs (the nominal inertia need not lie in "
                          "the box).")
-    rep.section("Summary", f"{int(summ['n_diverged'])} of {int(summ['n_runs'])} box runs diverged "
-                           "or left the small-angle range (an angle beyond 90 deg or a non-finite "
-                           f"state); worst run: {mc.worst_label} (by {mc.worst_by}).")
-    rep.table(rows, caption="Quantiles over the box runs (diverged runs count as +inf)")
+    counts = monte_carlo_counts(mc)
+    rep.section("Summary", f"{counts['text']}; worst run: {mc.worst_label} (by {mc.worst_by}).")
+    rep.table([{"box runs": counts["n_runs"], "diverged (non-finite)": counts["n_diverged"],
+                "beyond 90 deg (or diverged)": counts["n_beyond_90deg"],
+                f"tumbled (> {counts['tumble_deg']:g} deg or diverged)": counts["n_tumbled"]}],
+              key="counts", caption="Failed runs: 'diverged' means the numerical solution became "
+              "non-finite; beyond 90 deg the linear model is not valid; 'tumbled' runs lost the "
+              "attitude (a diverged run is also tumbled).")
+    rep.table(rows, caption="Quantiles over the box runs (runs that diverged or went beyond 90 deg "
+                            "count as +inf)")
     rep.section("Figures")
     for path, caption in figs:
         rep.figure(path, caption)
@@ -359,4 +400,217 @@ def monte_carlo_report(mc, mission, design, folder, *, design_file=None, command
                            "orbits": orbits, "model": model, "samples": samples,
                            "residual_dipole_Am2": np.asarray(inp["residual_dipole_Am2"]).tolist(),
                            "design": design.label, **inp.get("options", {})})
+    return rep
+
+
+# --------------------------------------------------------------------------- real-field study
+
+def _rpy(prefix: str, values, unit: str = "deg") -> dict:
+    """``{"<prefix> roll [deg]": ..., pitch, yaw}`` from a 3-vector."""
+    return {f"{prefix} {axis} [{unit}]": float(v) for axis, v in zip(plotting.AXES, values)}
+
+
+def real_field_report(res: dict, mission, folder, *, command=None) -> Report:
+    """Report of the real-field study (:func:`robustmag.studies.real_field.compute` results).
+
+    Parameters
+    ----------
+    res : dict
+        The study's results: field error, family, certificates, joint spectral radius, Monte
+        Carlo statistics, performance bound, timings and inputs.
+    mission : Mission
+        The mission of the study.
+    folder : str or Path
+        Folder of the figures (the report is written there by the caller).
+    command : str or sequence of str, optional
+        Command line recorded in the provenance.
+
+    Returns
+    -------
+    Report
+    """
+    folder = Path(folder)
+    fig_dir = folder / "figures"
+    fig_dir.mkdir(parents=True, exist_ok=True)
+    inp, mc_in = res["inputs"], res["inputs"]["monte_carlo"]
+    fe, fam, bound = res["field_error"], res["family"], res["bound"]
+    skip, n_mem = mc_in["skip_orbits"], inp["certificates"]["family_members"]
+    b_deg = float(bound.max_angle_deg)
+    n_orb = len(fe["orbit_start_s"])
+    title = f"{mission.name.upper()} in the real field: the designs in IGRF-14"
+    rep = Report(title + (" (quick settings: a smoke test, not a result)" if inp["quick"] else ""),
+                 command=command)
+    rep.section("What this is", (
+        "The package's designs, certificates and results use the periodic dipole model (2.14) "
+        f"(xi = {mission.orbit.xi_deg:g} deg, eta = {mission.orbit.eta_deg:g} deg). Here they meet "
+        f"IGRF-14 (degree {inp['igrf_degree']}) along the real orbit from {inp['epoch_utc']} UTC "
+        "(docs/field.md): the field error of the dipole orbit by orbit; a nonlinear Monte Carlo "
+        f"(nominal, {mc_in['vertices']} vertices and {mc_in['samples']} uniform samples of the "
+        f"inertia box, seed {mc_in['seed']}, each from {mc_in['epochs']} start epochs over a day, "
+        f"{mc_in['orbits']:g} orbits from the mission's x0, residual dipole "
+        f"{mc_in['residual_dipole_Am2']} A m^2) in IGRF-14 and in the dipole; Floquet "
+        "certificates in the dipole and in the periodic dipoles fitted to the IGRF-14 orbits "
+        "(the field family); bounds on the joint spectral radius of the one-orbit maps of the "
+        "IGRF-14 orbits; and the LP floor under every controller's steady error."))
+    rows = []
+    for name, status in res["design_status"].items():
+        if status != "ok":
+            rows.append({"design": name, "status": status})
+            continue
+        c, j = res["certificates"][name], res["jsr"][name]
+        mi, md = res["monte_carlo"][name]["igrf"], res["monte_carlo"][name]["dipole"]
+        rows.append({
+            "design": name, "rho, dipole (vertices)": c["dipole"]["worst_vertex_rho"],
+            f"worst rho, {n_mem} family fields": c["worst_rho"], "family verdict": c["verdict"],
+            "JSR upper (IGRF-14)": j["upper"], "JSR lower (IGRF-14)": j["lower"],
+            "JSR verdict": j["verdict"],
+            "tumbled, IGRF-14": f"{mi['n_tumbled']}/{mi['n_runs']}",
+            "tumbled, dipole": f"{md['n_tumbled']}/{md['n_runs']}",
+            "worst [deg], IGRF-14": float(np.max(mi["worst_deg"])),
+            "worst [deg], dipole": float(np.max(md["worst_deg"])),
+            "above the LP floor [deg], dipole": float(np.max(md["worst_deg"])) - b_deg})
+    rep.section("Summary")
+    rep.table(rows, key="summary", digits=4, caption=(
+        f"rho: largest Floquet spectral radius of the continuous loop over the {mc_in['vertices']}"
+        " vertices (in the package's dipole; worst over the family members). JSR: bounds on the "
+        "joint spectral radius of the one-orbit maps of the IGRF-14 orbits (worst vertex). "
+        f"Worst: max |angle| after the first {skip} orbits, largest over the box runs and the "
+        f"axes. LP floor: {b_deg:.4g} deg (dipole field), no controller does better."))
+
+    # ---- the field
+    ratio_ref = np.ones(n_orb)
+    orbit = np.arange(n_orb)
+    f_field = plotting.plot_field_error(orbit, {
+        "RMS |b| ratio": {"dipole / IGRF-14": fe["magnitude_ratio"], "reference": ratio_ref},
+        "direction error [deg]": {"RMS over the orbit": fe["direction_rms_deg"],
+                                  "max over the orbit": fe["direction_max_deg"]},
+        "relative vector error": {"RMS |b_dip - b_IGRF| / RMS |b_IGRF|": fe["relative_error"]},
+        "fitted xi [deg]": {"fitted periodic dipole": fam.xi_deg,
+                            "reference": np.full(n_orb, mission.orbit.xi_deg)}},
+        fig_dir / "field_error.png", title=f"package dipole against IGRF-14, {n_orb} orbits")
+    rep.section("The field: package dipole against IGRF-14")
+    rep.table([{"orbit": k, "start [h]": float(fe["orbit_start_s"][k] / 3600.0),
+                "RMS |b| ratio": float(fe["magnitude_ratio"][k]),
+                "direction RMS [deg]": float(fe["direction_rms_deg"][k]),
+                "direction max [deg]": float(fe["direction_max_deg"][k]),
+                "relative vector error": float(fe["relative_error"][k]),
+                "fitted xi [deg]": float(fam.xi_deg[k]), "fitted eta [deg]": float(fam.eta_deg[k]),
+                "fitted strength [uT]": float(fam.strength_T[k] * 1e6),
+                "fit residual": float(fam.residual_rms[k])} for k in range(n_orb)],
+              key="field_error", digits=4, caption=(
+                  f"Per orbit from the epoch, {inp['field_samples_per_orbit']} samples per orbit, "
+                  "orbit axes. Ratio: RMS |b| of the dipole over that of IGRF-14; direction: the "
+                  "angle between the two field vectors; fitted: the periodic dipole (2.14) fitted "
+                  f"to the IGRF-14 orbit (package dipole: xi = {mission.orbit.xi_deg:g} deg, "
+                  f"eta = {mission.orbit.eta_deg:g} deg, "
+                  f"{inp['dipole']['strength_T'] * 1e6:.4g} uT)."))
+    rep.figure(f_field, "The package's dipole against IGRF-14, orbit by orbit over the day.")
+
+    # ---- Monte Carlo
+    mc_rows = []
+    for name, by_field in res["monte_carlo"].items():
+        for key in ("igrf", "dipole"):
+            st = by_field[key]
+            mc_rows.append({"design": name, "field": "IGRF-14" if key == "igrf" else "dipole",
+                            "box runs": st["n_runs"], "tumbled": st["n_tumbled"],
+                            "diverged": st["n_diverged"], **_rpy("worst", st["worst_deg"]),
+                            **_rpy("p95", st["p95_deg"]),
+                            "nominal tumbled": f"{st['nominal_tumbled']}/{st['n_nominal']}",
+                            "runtime [s]": st["runtime_s"]})
+    mc_rows.append({"design": "LP floor (any controller, max over the axes)", "field": "dipole",
+                    "worst roll [deg]": b_deg, "worst pitch [deg]": b_deg, "worst yaw [deg]": b_deg})
+    f_orb = plotting.plot_orbit_amplitudes(
+        {name: {"IGRF-14": by["igrf"]["per_orbit_p95_deg"], "dipole": by["dipole"]["per_orbit_p95_deg"]}
+         for name, by in res["monte_carlo"].items()}, fig_dir / "orbit_amplitudes.png",
+        skip_orbits=skip, title="nonlinear Monte Carlo: IGRF-14 (solid) against the dipole (dashed)")
+    rep.section("Nonlinear Monte Carlo in IGRF-14 and in the dipole")
+    rep.table(mc_rows, key="monte_carlo", digits=4, caption=(
+        f"Box runs: ({mc_in['vertices']} vertices + {mc_in['samples']} samples) x "
+        f"{mc_in['epochs']} epochs (starts {', '.join(f'{e / 3600:g} h' for e in mc_in['epochs_s'])}"
+        f" after the epoch); the nominal inertia (outside the box) runs once per epoch, apart. "
+        f"Tumbled: some |angle| > {mc_in['tumble_deg']:g} deg (or a non-finite state); diverged: "
+        f"non-finite. Worst and p95: of the max |angle| per run after the first {skip} orbits, "
+        "over the box runs (tumbled runs included). LP floor: the performance bound (dipole "
+        "field, linear model, max over the axes at its worst vertex)."))
+    rep.figure(f_orb, f"p95 over the box runs of the max |angle| in every orbit, per axis; the "
+                      f"first {skip} orbits (shaded) hold the transient from x0.")
+
+    # ---- certificates
+    cert_rows = []
+    for name, c in res["certificates"].items():
+        j = res["jsr"][name]
+        worst = res["family_members"][c["worst_member"]]
+        cert_rows.append({
+            "design": name, "dipole verdict": c["dipole"]["verdict"],
+            "rho, dipole (vertices)": c["dipole"]["worst_vertex_rho"],
+            "family verdict": c["verdict"], f"worst rho, {n_mem} family fields": c["worst_rho"],
+            "worst member (xi, eta [deg], uT)": f"{worst.xi_deg:.2f}, {worst.eta_deg:.2f}, "
+                                                f"{worst.strength_T * 1e6:.3f}",
+            "JSR upper": j["upper"], "JSR lower": j["lower"], "JSR verdict": j["verdict"],
+            "growth per orbit, actual IGRF-14 sequence": j["sequence_growth"],
+            "JSR runtime [s]": j.get("runtime_s")})
+    jsr_in = inp["jsr"]
+    rep.section("Certificates: which field each one covers")
+    rep.table(cert_rows, key="certificates", digits=4, caption=(
+        "Continuous loop. Dipole: the Floquet certificate at the nominal inertia, the box centre "
+        f"and the {mc_in['vertices']} vertices in the package's dipole. Family: the same in each of "
+        f"the {n_mem} periodic dipoles FieldFamily.fields('extremes') fitted to the IGRF-14 orbits "
+        "(centre and ends of the xi, eta and strength ranges); the verdict is the worst. JSR: "
+        f"upper and lower bounds (worst over the {jsr_in['inertias']}) on the joint spectral "
+        f"radius of the one-orbit maps of the {jsr_in['days']:g} day(s) of IGRF-14 orbits from "
+        f"the epoch; growth: ||Phi(N T, 0)||^(1/N) of the actual orbit sequence (evidence)."))
+    fam_r = fam.ranges
+    rep.bullets([
+        f"**Dipole certificate** — the package's periodic dipole (xi = {mission.orbit.xi_deg:g} "
+        "deg) only: it says nothing about the real field.",
+        f"**Family certificates** — each of the {n_mem} periodic dipole fields (xi "
+        f"{fam_r['xi_deg'][0]:.2f} … {fam_r['xi_deg'][1]:.2f} deg, eta {fam_r['eta_deg'][0]:.2f} … "
+        f"{fam_r['eta_deg'][1]:.2f} deg, strength {fam_r['strength_T'][0] * 1e6:.3f} … "
+        f"{fam_r['strength_T'][1] * 1e6:.3f} uT, fitted to the {n_orb} IGRF-14 orbits of the "
+        "day) as if it lasted forever: the loop frozen in one orbit's fit, not the real field "
+        "(whose orbits differ from their fits by the fit residual).",
+        f"**JSR certificate** — the real IGRF-14 field: an upper bound below 1 proves decay for "
+        f"any sequence of the {jsr_in['days']:g} day(s) of orbit maps at each evaluated inertia; "
+        "a lower bound at or above 1 proves that some sequence of them does not decay (not "
+        "necessarily the real one).",
+        "**Monte Carlo** — IGRF-14 and the dipole, nonlinear plant: samples, not certificates."])
+
+    # ---- the bound
+    bound_rows = []
+    for name, by in res["monte_carlo"].items():
+        wd, wi = float(np.max(by["dipole"]["worst_deg"])), float(np.max(by["igrf"]["worst_deg"]))
+        bound_rows.append({"design": name, "LP floor [deg]": b_deg, "worst, dipole [deg]": wd,
+                           "above the floor, dipole [deg]": wd - b_deg,
+                           "worst, IGRF-14 [deg]": wi,
+                           "above the floor, IGRF-14 [deg]": wi - b_deg})
+    rep.section("How far from the best any controller could do")
+    rep.paragraph(
+        f"`rm.performance_bound(mission).max_angle_deg` = **{b_deg:.4g} deg** (dipole field, linear "
+        f"model, {bound.inputs.get('steps', '?')} steps per orbit, worst at vertex "
+        f"{bound.worst_index}): no controller within the magnetorquer limits holds a periodic "
+        "steady state with a smaller largest angle at every vertex. A design whose worst case is "
+        "W is at most W − floor worse than the best possible controller. The IGRF-14 column "
+        "compares with the dipole's floor (the floor is not computed in IGRF-14).")
+    rep.table(bound_rows, key="bound", digits=4, caption=(
+        f"Worst: max |angle| after the first {skip} orbits over the box runs and the axes "
+        "(nonlinear Monte Carlo)."))
+    rep.proven_vs_sampled(
+        ["the Floquet multipliers of every evaluated periodic loop (package dipole and each "
+         "family member, at the nominal inertia, the box centre and every vertex), to their "
+         "two-resolution error estimates",
+         "per evaluated inertia: the joint-spectral-radius bounds of the IGRF-14 one-orbit maps "
+         "(the integration error carried in the bounds)",
+         "the LP floor at every vertex (an optimum of a linear programme, re-simulated in numpy)"],
+        ["stability over the inertia box: the vertices only (rho and the JSR are not convex in J)",
+         f"the field family: {n_mem} members, not the whole parameter box nor the real field",
+         "amplitudes and tumbles: the Monte Carlo runs (inertias and start epochs)"])
+    rep.add_results(
+        family=fam.to_dict(),
+        family_members=[f.to_dict() for f in res["family_members"]],
+        certificates_full=res["certificates"], jsr_full=res["jsr"],
+        monte_carlo_full=res["monte_carlo"], performance_bound=bound.to_dict(),
+        designs={n: d.to_dict() for n, d in res["designs"].items()},
+        design_status=res["design_status"], timings_s=res["timings"])
+    rep.provenance(mission=mission, inputs=inp, seeds={"inertia_samples": mc_in["seed"]},
+                   extra={"timings_s": res["timings"]})
     return rep

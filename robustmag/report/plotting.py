@@ -448,3 +448,114 @@ def plot_histogram(values, path, *, bins: int = 30, xlabel: str = "", title: str
     if title:
         fig.suptitle(title)
     return _save(fig, path)
+
+
+# --------------------------------------------------------------------------- per-orbit curves
+
+def plot_field_error(orbit, panels: Mapping[str, Mapping[str, object]], path, *,
+                     title: str | None = None) -> Path:
+    """Per-orbit comparison of two field models, one panel per quantity.
+
+    Parameters
+    ----------
+    orbit : array_like (n,)
+        Orbit index or start [orbits] (abscissa).
+    panels : mapping ylabel -> mapping label -> array_like (n,)
+        One panel per entry, e.g. ``{"RMS |b| ratio": {"dipole / IGRF": r}, "direction error
+        [deg]": {"RMS": a, "max": b}}``; a label ``"reference"`` is drawn as a dotted line.
+    path : str or Path
+        PNG file to write.
+    title : str, optional
+        Figure title.
+
+    Returns
+    -------
+    Path
+        The file written.
+    """
+    x = np.asarray(orbit, dtype=float).ravel()
+    if not isinstance(panels, Mapping) or not panels:
+        raise InputError("panels: expected a non-empty mapping ylabel -> {label: values}", "panels")
+    fig = _new_figure(7.5, 2.2 * len(panels) + 0.6)
+    axes = fig.subplots(len(panels), 1, sharex=True, squeeze=False)[:, 0]
+    for ax, (ylabel, curves) in zip(axes, panels.items()):
+        if not isinstance(curves, Mapping) or not curves:
+            raise InputError(f"panels[{ylabel!r}]: expected a non-empty mapping label -> values",
+                             "panels")
+        for label, y in curves.items():
+            y = np.asarray(y, dtype=float).ravel()
+            if y.size != x.size:
+                raise InputError(f"panels[{ylabel!r}][{label!r}]: expected {x.size} values, got "
+                                 f"{y.size}", "panels")
+            if label == "reference":
+                ax.plot(x, y, "k:", lw=1.0)
+            else:
+                ax.plot(x, y, marker="o", ms=3, lw=1.2, label=label)
+        ax.set_ylabel(ylabel)
+        ax.grid(True, alpha=0.3)
+        if any(label != "reference" for label in curves):
+            ax.legend(fontsize="small", loc="best")
+    axes[-1].set_xlabel("orbit from the epoch")
+    if title:
+        fig.suptitle(title)
+    return _save(fig, path)
+
+
+def plot_orbit_amplitudes(curves: Mapping[str, Mapping[str, object]], path, *,
+                          skip_orbits: int = 0, title: str | None = None,
+                          ylabel: str = "p95 of max |angle| per orbit [deg]") -> Path:
+    """Per-orbit attitude amplitudes [deg] of several designs in several fields, per axis.
+
+    Parameters
+    ----------
+    curves : mapping design -> mapping field -> array_like (n_orbits, 3)
+        E.g. ``{"LQR": {"IGRF-14": a, "dipole": b}}`` (roll, pitch, yaw per orbit); one colour per
+        design, one line style per field (solid, dashed, dotted, in order). Non-finite values
+        are left out (a tumbled or diverged run).
+    path : str or Path
+        PNG file to write.
+    skip_orbits : int
+        The first orbits (the transient) are shaded.
+    title : str, optional
+        Figure title.
+    ylabel : str
+        What the curves are (drawn on a logarithmic axis).
+
+    Returns
+    -------
+    Path
+        The file written.
+    """
+    if not isinstance(curves, Mapping) or not curves:
+        raise InputError("curves: expected a non-empty mapping design -> {field: (n, 3)}", "curves")
+    styles = ["-", "--", ":", "-."]
+    colors = [f"C{k}" for k in range(10)]
+    n_lines = sum(len(v) if isinstance(v, Mapping) else 1 for v in curves.values())
+    fig = _new_figure(7.5, 6.6 + 0.18 * ((n_lines + 1) // 2))
+    axes = fig.subplots(3, 1, sharex=True)
+    for c, (design, by_field) in enumerate(curves.items()):
+        if not isinstance(by_field, Mapping) or not by_field:
+            raise InputError(f"curves[{design!r}]: expected a non-empty mapping field -> (n, 3)",
+                             "curves")
+        for s, (fld, a) in enumerate(by_field.items()):
+            a = np.asarray(a, dtype=float)
+            if a.ndim != 2 or a.shape[1] != 3:
+                raise InputError(f"curves[{design!r}][{fld!r}]: expected shape (n_orbits, 3), got "
+                                 f"{a.shape}", "curves")
+            x = np.arange(a.shape[0]) + 0.5
+            for k, ax in enumerate(axes):
+                y = np.where(np.isfinite(a[:, k]) & (a[:, k] > 0), a[:, k], np.nan)
+                ax.plot(x, y, ls=styles[s % len(styles)], color=colors[c % len(colors)], lw=1.3,
+                        marker=".", ms=4, label=f"{design}, {fld}" if k == 0 else None)
+    for k, ax in enumerate(axes):
+        if skip_orbits:
+            ax.axvspan(0, skip_orbits, color="0.85", alpha=0.5, lw=0)
+        ax.set_yscale("log")
+        ax.set_ylabel(f"{AXES[k]} [deg]")
+        ax.grid(True, which="both", alpha=0.3)
+    fig.legend(fontsize="x-small", loc="outside lower center", ncol=2)
+    axes[-1].set_xlabel("orbit of the run")
+    fig.supylabel(ylabel, fontsize="small")
+    if title:
+        fig.suptitle(title)
+    return _save(fig, path)

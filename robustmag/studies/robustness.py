@@ -101,6 +101,7 @@ def run(out_dir="reports/robustness", *, quick: bool = False, samples: int = 500
                          "p95 roll [deg]": sm["steady_amplitude_deg"]["p95"][0],
                          "worst yaw [deg]": sm["steady_amplitude_deg"]["worst"][2],
                          "worst case": m.worst_label, "diverged": sm["n_diverged"],
+                         "tumbled (> 30 deg)": sm.get("n_tumbled"),
                          "worst peak dipole [A m^2]": max(sm["peak_dipole_Am2"]["worst"]),
                          "runtime [s]": m.runtime_s})
         rep_figs.append((plotting.plot_attitude({"nominal inertia": mc.nominal, f"worst ({mc.worst_label})": mc.worst},

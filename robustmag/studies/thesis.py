@@ -29,6 +29,7 @@ from ..design.lqr import design_lqr
 from ..workflows.q1 import iterate_q1
 from ..mission import load_mission
 from ..simulation.linear import simulate_linear
+from ..simulation.result import beyond_small_angles
 
 VARIANTS = ("thesis", "corrected")
 Q1_TABLE = (1.0, 7.0, 13.0)
@@ -89,7 +90,8 @@ def compute(mission="goce", *, orbits: float = 10.0, samples: int = 500, seed: i
         J = mission.spacecraft.inertia_box.sample(samples, seed=seed)
         batch = simulate_linear(mission, designs[13.0], orbits=orbits, residual_dipole_Am2=dist, inertia=J)
         roll = batch.steady_amplitude_deg[:, 0]
-        k = int(np.nanargmax(np.where(batch.diverged, np.inf, roll)))
+        failed = beyond_small_angles(batch.diverged, batch.max_angle_deg)   # non-finite or > 90 deg
+        k = int(np.nanargmax(np.where(failed, np.inf, roll)))
         out["robustness"][variant] = {
             "samples": samples, "seed": seed, "worst_index": k,
             "worst_inertia_kgm2": J[k].tolist(),
@@ -97,7 +99,7 @@ def compute(mission="goce", *, orbits: float = 10.0, samples: int = 500, seed: i
             "worst_steady_deg": batch.steady_amplitude_deg[k].tolist(),
             "roll_p50_p95_max_deg": [float(np.percentile(roll, 50)), float(np.percentile(roll, 95)),
                                      float(np.max(roll))],
-            "diverged": int(np.sum(batch.diverged)),
+            "diverged": int(np.sum(failed)),
             "steady_roll_deg": roll.tolist(),
         }
         out["runs"][(variant, "5.11")] = {"nominal inertia": out["runs"][(variant, 13.0, "dist")],
@@ -215,7 +217,8 @@ def run(out_dir="reports/thesis", *, quick: bool = False, orbits: float = 10.0, 
                 "diverged": d["diverged"]} for v, d in res["robustness"].items()], key="robustness",
               caption=f"q1 = 13 design, {inp['samples']} uniform inertias of the box (seed {seed}), residual "
               "dipole. 'Without bias': the constant torque caused by the products of inertia removed, "
-              "as in the thesis's model.")
+              "as in the thesis's model. 'diverged': runs with a non-finite state or an angle beyond "
+              "90 deg (the linear model is not valid there).")
     rep.section("Certificates (q1 = 13)")
     for v in VARIANTS:
         rep.paragraph(f"**Gamma_bar = {v}**\n\n" + res["certificates"][(v, 13.0)].to_markdown())

@@ -12,6 +12,7 @@ from ..errors import InputError
 from ..mission import load_mission
 from ..model.averaging import GAMMA_BAR_ALIASES, GAMMA_BAR_VARIANTS
 from ..simulation.linear import simulate_linear
+from ..simulation.result import beyond_small_angles
 
 OBJECTIVES = ("roll_yaw", "roll", "settling")
 """Objectives of :func:`iterate_q1`."""
@@ -33,7 +34,8 @@ def iterate_q1(mission, *, candidates=None, gamma_bar: str = "corrected", orbits
         Values of q1 to try (default 1, 2, ..., 20).
     objective : {"roll_yaw", "roll", "settling"}
         ``"roll_yaw"``: sum of the steady roll and yaw amplitudes [deg]; ``"roll"``: steady roll;
-        ``"settling"``: settling time in orbits. A diverging loop scores +inf.
+        ``"settling"``: settling time in orbits. A run that diverged (non-finite state) or went
+        beyond 90 deg scores +inf.
     residual_dipole_Am2 : array_like (3,), optional
         Disturbance of the evaluation runs; default the mission's residual dipole.
 
@@ -58,7 +60,7 @@ def iterate_q1(mission, *, candidates=None, gamma_bar: str = "corrected", orbits
         validate.vector(residual_dipole_Am2, 3, "residual_dipole_Am2")
 
     def score(sim):
-        if sim.diverged:
+        if beyond_small_angles(sim.diverged, sim.max_angle_deg):   # non-finite or beyond 90 deg
             return np.inf
         a = sim.steady_amplitude_deg
         if objective == "roll_yaw":

@@ -26,6 +26,7 @@ from ..mission import load_mission
 from ..model.loop import PeriodicLoop
 from ..serialize import jsonable
 from ..simulation.linear import simulate_linear
+from ..simulation.result import beyond_small_angles
 from .tuning import GOAL_DEG, tune_gain
 
 __all__ = ["DEFAULT_SEARCH_BASE", "DEFAULT_SEARCH_GRID", "search_design"]
@@ -201,11 +202,12 @@ def search_design(mission, *, margin_rho: float = 0.9, grid=None, base=None, sam
         sim = simulate_linear(mission, d, orbits=orbits, residual_dipole_Am2=rd)
         amp = sim.steady_amplitude_deg
         peak = np.asarray(sim.peak_dipole_Am2, dtype=float)
+        failed = bool(beyond_small_angles(sim.diverged, sim.max_angle_deg))   # non-finite or > 90 deg
         row.update(vertex_rho_max=float(rv.max()), worst_vertex=int(np.argmax(rv)),
                    roll_deg=float(amp[0]), pitch_deg=float(amp[1]), yaw_deg=float(amp[2]),
-                   peak_dipole_Am2=peak.tolist(), diverged=bool(sim.diverged),
+                   peak_dipole_Am2=peak.tolist(), diverged=failed,
                    score=float(amp[0] / goal[0] + amp[2] / goal[1]))
-        ok_dipole = bool(np.all(peak <= m_max)) and not sim.diverged
+        ok_dipole = bool(np.all(peak <= m_max)) and not failed
         row["status"] = ("screened" if rv.max() <= margin_rho and ok_dipole else
                          "rejected: dipole limit" if not ok_dipole else "rejected: vertex rho")
         table.append(row)

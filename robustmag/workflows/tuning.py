@@ -47,6 +47,7 @@ from ..mission import load_mission
 from ..model.dynamics import linear_matrices
 from ..model.loop import PeriodicLoop
 from ..simulation.linear import simulate_linear, steady_state
+from ..simulation.result import beyond_small_angles
 
 GOAL_DEG = (0.5, 0.25)
 """GOCE performance goal: nominal steady roll and yaw amplitudes [deg] under the residual dipole."""
@@ -169,7 +170,8 @@ class _Evaluator:
         if self.goal_constraint:
             pen += PENALTY["goal"] * (max(0.0, amp[0] / self.goal[0] - 1.0)
                                       + max(0.0, amp[2] / self.goal[1] - 1.0))
-        if not (math.isfinite(peak) and math.isfinite(excess)) or tr.diverged:
+        if not (math.isfinite(peak) and math.isfinite(excess)) or \
+                beyond_small_angles(tr.diverged, tr.max_angle_deg):   # non-finite or beyond 90 deg
             pen = math.inf
         return TrueLoopEvaluation(rho, float(amp[0]), float(amp[1]), float(amp[2]), peak, bw, excess,
                                   score, float(pen))
