@@ -55,7 +55,6 @@ from ..model.allocation import weighted_projection
 from ..model.dynamics import linearize
 from ..model.loop import GAIN_INPUTS, PeriodicLoop, skew
 from .common import Design
-from .lmi_formulations import np_block
 from .lmi_options import A_REF_RAD, design_inertias
 
 OBJECTIVES = ("gain", "hinf")

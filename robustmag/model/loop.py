@@ -681,13 +681,23 @@ class PeriodicLoop:
         h = self.period_s / S
         t = np.arange(S) * h
         phase = self.phase_index(t + h / 2)
+        nodes = [(self.feedback(tt, phase=phase), self.field(tt)) for tt in (t, t + h / 2, t + h)]
+        return self.rk4_affine_steps(nodes, h, index)
+
+    def rk4_affine_steps(self, nodes, h: float, index=slice(None)) -> np.ndarray:
+        """RK4 steps (b, S, 7, 7) of the affine loop ``[x; 1]`` from its values at the nodes.
+
+        ``nodes``: three pairs ``(F, b)`` -- feedback matrices (S, 3, 6) and field (S, 3) [T] at
+        the start, middle and end of the S steps of length ``h`` [s]; ``index`` selects the
+        inertias. ``K1 = Z(t)``, ``K2 = Z(t + h/2) (I + h/2 K1)``, ``K3 = Z(t + h/2) (I + h/2 K2)``,
+        ``K4 = Z(t + h) (I + h K3)``, step ``I + h/6 (K1 + 2 K2 + 2 K3 + K4)``.
+        """
         A, B = self.A[index], self.B[index]
         c = self._disturbance_const[index]
         maps = []
-        for tt in (t, t + h / 2, t + h):
-            F = self.feedback(tt, phase=phase)                                   # (S, 3, 6)
+        for F, b in nodes:
             Acl = A[:, None] - np.einsum("bij,njk->bnik", B, F)                  # (b, S, 6, 6)
-            w = np.cross(self.residual_dipole_Am2, self.field(tt))[None] + c[:, None]
+            w = np.cross(self.residual_dipole_Am2, b)[None] + c[:, None]
             Z = np.zeros(Acl.shape[:2] + (7, 7))
             Z[..., :6, :6] = Acl
             Z[..., :6, 6] = np.einsum("bij,bnj->bni", B, w)

@@ -52,25 +52,11 @@ def tabulated_maps(loop, b, phase, h: float, index=slice(None)) -> np.ndarray:
     """
     S = phase.size
     K = loop.gains[phase]
-    A, B = loop.A[index], loop.B[index]
-    c = loop._disturbance_const[index]
-    maps = []
+    nodes = []
     for s in (0, 1, 2):
         bb = b[s:s + 2 * S:2]                                               # nodes 2i + s
-        F = feedback(loop, bb, K)                                           # (S, 3, 6)
-        Acl = A[:, None] - np.einsum("bij,njk->bnik", B, F)                 # (b, S, 6, 6)
-        w = np.cross(loop.residual_dipole_Am2, bb)[None] + c[:, None]
-        Z = np.zeros(Acl.shape[:2] + (7, 7))
-        Z[..., :6, :6] = Acl
-        Z[..., :6, 6] = np.einsum("bij,bnj->bni", B, w)
-        maps.append(Z)
-    Z0, Zh, Z1 = maps
-    eye = np.eye(7)
-    K1 = Z0
-    K2 = Zh @ (eye + h / 2 * K1)
-    K3 = Zh @ (eye + h / 2 * K2)
-    K4 = Z1 @ (eye + h * K3)
-    return eye + h / 6 * (K1 + 2 * K2 + 2 * K3 + K4)
+        nodes.append((feedback(loop, bb, K), bb))                           # (S, 3, 6), (S, 3)
+    return loop.rk4_affine_steps(nodes, h, index)
 
 
 def _cross(a, b) -> np.ndarray:

@@ -93,9 +93,6 @@ def test_design_model_decay_and_l2_gain_hold(small):
         nw, nz = prob.Bw.shape[-1], prob.Cz.shape[0]
         Gw = [Einv @ prob.Bw[i, 0, k] for k in range(N)]
         Ck = [prob.Cz - prob.Dz @ sol["K_hat"][k] for k in range(N)]
-        T = [np.eye(6)]
-        for k in range(N):
-            T.append(Phi[k] @ T[-1])
         def trans(a, b):              # T(a, b) = Phi_{a-1} ... Phi_b
             out = np.eye(6)
             for k in range(b, a):
