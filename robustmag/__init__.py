@@ -31,7 +31,7 @@ _LAZY = {
     "dipole_command": "model.allocation", "projection": "model.allocation",
     "saturate": "model.allocation", "weighted_projection": "model.allocation",
     "gamma_bar": "model.averaging", "linearize": "model.dynamics",
-    "DipoleField": "model.field", "field_orbit": "model.field", "PeriodicLoop": "model.loop",
+    "DipoleField": "model.field", "field_orbit": "model.field", "field_phase": "model.field", "PeriodicLoop": "model.loop",
     "IGRFField": "model.field", "TiltedDipoleField": "model.field", "TabulatedField": "model.field",
     "field_along_orbit": "model.field", "field_for": "model.field",
     "fit_dipole_parameters": "model.field", "DipoleFit": "model.field",

@@ -29,20 +29,19 @@ import argparse
 import contextlib
 import dataclasses
 import importlib
-import json
 import math
 import sys
 import time
 import warnings
 from pathlib import Path
 
-from .cli_checks import (_finite_float, _key_value, _nonneg_float, _nonneg_int,  # noqa: F401
-                         _positive_float)
+from .cli_checks import (GAMMA_BAR_CHOICES, _averaged_poles_w0, _finite_float,  # noqa: F401
+                         _key_value, _mission_row, _nonneg_float, _nonneg_int, _paths_dict,
+                         _positive_float, _positive_int, _q_from_args, _report_message)
 
 PROG = "robustmag"
 STUDIES = ("thesis", "lqr-vs-lmi", "robustness", "real-field")
 DESIGN_KINDS = ("lqr", "wood-chen", "lmi")
-GAMMA_BAR_CHOICES = ("corrected", "quadrature", "thesis")   # robustmag.model.averaging
 
 
 # --------------------------------------------------------------------------- errors
@@ -153,43 +152,6 @@ def _out_dir(path) -> Path:
     return p
 
 
-def _q_from_args(args):
-    if getattr(args, "q", None) is not None:
-        return tuple(args.q)
-    if getattr(args, "q1", None) is not None:
-        return (args.q1, 1.0, 1.0)
-    return None
-
-
-def _averaged_poles_w0(mission, design):
-    """Poles of the averaged loop ``A - B Gamma_bar K`` at the nominal inertia [units of w0]."""
-    import numpy as np
-
-    from .design.lqr import averaged_model
-    variant = {"seed": "thesis"}.get(design.gamma_bar_variant, design.gamma_bar_variant)
-    variant = variant if variant in GAMMA_BAR_CHOICES else "corrected"
-    try:
-        A, Bbar, _ = averaged_model(mission, design.q, variant)
-    except ValueError:
-        return None
-    return np.sort_complex(np.linalg.eigvals(A - Bbar @ design.K)) / mission.orbit.rate_rad_s
-
-
-def _mission_row(mission) -> dict:
-    o = mission.orbit
-    return {"name": mission.name, "description": mission.description,
-            "altitude_km": o.altitude_km, "inclination_deg": o.inclination_deg,
-            "period_s": o.period_s, "digest": mission.digest(), "source": mission.source}
-
-
-def _report_message(paths) -> str:
-    return f"report: {paths.markdown}  (also {paths.html.name}, {paths.json.name})"
-
-
-def _paths_dict(paths) -> dict:
-    return {"markdown": str(paths.markdown), "html": str(paths.html), "json": str(paths.json)}
-
-
 # --------------------------------------------------------------------------- subcommands
 
 def cmd_missions(args) -> int:
@@ -238,6 +200,17 @@ def cmd_design(args) -> int:
             design = design_lqr(mission, q=q, gamma_bar=args.gamma_bar, W=W, R=R, backend=args.backend)
     elif args.kind == "wood-chen":
         design = design_wood_chen(mission, q=q, bandwidth=args.bandwidth, damping=args.damping)
+    elif args.kind == "periodic-lqr":
+        from .design.periodic_lqr import design_periodic_lqr
+        if q is not None and args.gain_input == "dipole":
+            raise CLIError("--q1/--q are projection weights of a torque gain; a dipole gain "
+                           "(--gain-input dipole) has none: drop them or use --gain-input torque")
+        W = None if args.W is None else np.array(args.W)
+        R = None if args.R is None else np.array(args.R)
+        with _progress(1, "periodic Riccati") as bar:
+            design = design_periodic_lqr(mission, W=W, R=R, phases=args.phases,
+                                         gain_input=args.gain_input, q=q, schedule=args.schedule)
+            bar.step("done")
     else:
         from .design.lmi import design_lmi
         params = dict(args.param or [])
@@ -260,6 +233,11 @@ def cmd_design(args) -> int:
                     raise CLIError(f"design lmi: bad --param ({exc})") from None
                 raise
             bar.step("done")
+        if args.schedule is not None:
+            if not design.periodic:
+                raise CLIError("--schedule selects the phase gain of periodic gains; this LMI gain "
+                               "is constant (add --param gains=periodic)")
+            design = design.with_schedule(args.schedule)
     atomic_write_text(out, dumps(design.to_dict(), indent=2))
     poles = _averaged_poles_w0(mission, design)
     info = {"path": str(out), "design": design.to_dict(), "averaged_poles_w0": poles}
@@ -524,6 +502,26 @@ def build_parser() -> argparse.ArgumentParser:
                    help="damping ratio of the poles, in (0, 1) (default 0.7)")
     d.set_defaults(func=cmd_design)
 
+    d = dsub.add_parser("periodic-lqr", help="periodic LQR of the true periodic loop",
+                        description="Periodic Riccati solution on the true periodic model (dipole "
+                                    "or projected-torque input), piecewise constant over N phases "
+                                    "scheduled on the orbit or on the measured field phase.")
+    add_design_common(d)
+    d.add_argument("--gain-input", choices=("dipole", "torque"), default="dipole",
+                   help="the design model's input: the dipole (default) or the ideal torque "
+                        "through the weighted projection")
+    d.add_argument("--phases", type=_positive_int, default=96, metavar="N",
+                   help="gain phases per orbit (default 96)")
+    d.add_argument("--schedule", choices=("orbit", "field"), default="orbit",
+                   help="what selects the phase gain: the orbit phase (default) or the phase of "
+                        "the measured field, atan2(b_z/2, b_x)")
+    d.add_argument("--W", type=_nonneg_float, nargs=6, metavar="W",
+                   help="diagonal state weights (default: Bryson's rule from the mission)")
+    d.add_argument("--R", type=_positive_float, nargs=3, metavar="R",
+                   help="diagonal input weights (default: Bryson's rule, torque-equivalent for a "
+                        "dipole input)")
+    d.set_defaults(func=cmd_design)
+
     d = dsub.add_parser("lmi", help="robust LMI state feedback over the inertia box",
                         description="One gain robust over the inertia polytope, from LMIs at the box "
                                     "vertices (cvxpy + Clarabel), re-verified in numpy.")
@@ -548,6 +546,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="deprecated, no effect: 'design lmi' always gives the plain LMI gain (the "
                         "certified tuned GOCE design ships as robustmag.load_design('goce-tuned'))")
     d.add_argument("--solver", metavar="{CLARABEL,SCS}", default=None, help="conic solver")
+    d.add_argument("--schedule", choices=("orbit", "field"), default=None,
+                   help="periodic gains (--param gains=periodic): select the phase gain by the "
+                        "orbit phase (default) or by the measured field phase")
     d.add_argument("--param", type=_key_value, action="append", metavar="KEY=VALUE",
                    help="any other keyword of robustmag.design_lmi (VALUE parsed as JSON if "
                         "possible); repeatable, e.g. --param 'angle_weights=[1,1,2]'")

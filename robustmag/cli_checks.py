@@ -49,6 +49,13 @@ def _nonneg_float(text: str) -> float:
     return v
 
 
+def _positive_int(text: str) -> int:
+    v = _nonneg_int(text)
+    if v == 0:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return v
+
+
 def _nonneg_int(text: str) -> int:
     try:
         v = int(text)
@@ -153,3 +160,48 @@ def is_design_file(path: Path) -> bool:
     except (OSError, UnicodeDecodeError, ValueError):
         return False
     return isinstance(data, dict) and "K" in data
+
+
+# --------------------------------------------------------------------------- small helpers of the commands
+
+GAMMA_BAR_CHOICES = ("corrected", "quadrature", "thesis")   # robustmag.model.averaging
+
+
+def _q_from_args(args):
+    if getattr(args, "q", None) is not None:
+        return tuple(args.q)
+    if getattr(args, "q1", None) is not None:
+        return (args.q1, 1.0, 1.0)
+    return None
+
+
+def _averaged_poles_w0(mission, design):
+    """Poles of the averaged loop ``A - B Gamma_bar K`` at the nominal inertia [units of w0]; None
+    for periodic or dipole gains (their design model is the periodic loop, not the average)."""
+    import numpy as np
+
+    if design.periodic or design.gain_input != "torque":
+        return None
+    from .design.lqr import averaged_model
+    variant = {"seed": "thesis"}.get(design.gamma_bar_variant, design.gamma_bar_variant)
+    variant = variant if variant in GAMMA_BAR_CHOICES else "corrected"
+    try:
+        A, Bbar, _ = averaged_model(mission, design.q, variant)
+    except ValueError:
+        return None
+    return np.sort_complex(np.linalg.eigvals(A - Bbar @ design.K)) / mission.orbit.rate_rad_s
+
+
+def _mission_row(mission) -> dict:
+    o = mission.orbit
+    return {"name": mission.name, "description": mission.description,
+            "altitude_km": o.altitude_km, "inclination_deg": o.inclination_deg,
+            "period_s": o.period_s, "digest": mission.digest(), "source": mission.source}
+
+
+def _report_message(paths) -> str:
+    return f"report: {paths.markdown}  (also {paths.html.name}, {paths.json.name})"
+
+
+def _paths_dict(paths) -> dict:
+    return {"markdown": str(paths.markdown), "html": str(paths.html), "json": str(paths.json)}

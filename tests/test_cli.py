@@ -19,7 +19,8 @@ from robustmag.cli import main
 
 REPO_ROOT = Path(rm.__file__).resolve().parent.parent
 SUBCOMMAND_HELP = [["missions"], ["design"], ["design", "lqr"], ["design", "wood-chen"],
-                   ["design", "lmi"], ["certify"], ["simulate"], ["study"]]
+                   ["design", "lmi"], ["design", "periodic-lqr"], ["certify"], ["simulate"],
+                   ["study"]]
 
 
 def cli(capsys, *argv):
@@ -141,6 +142,25 @@ def test_design_options_and_json_output(capsys, tmp_path):
     code, _, _ = cli(capsys, "design", "wood-chen", "goce", "--bandwidth", "3", "-o", out)
     d = rm.Design.load(out)
     assert code == 0 and d.kind == "wood-chen" and d.parameters["bandwidth"] == 3.0
+
+
+def test_design_periodic_lqr(capsys, tmp_path):
+    out = tmp_path / "plqr.json"
+    code, stdout, _ = cli(capsys, "design", "periodic-lqr", "goce", "--gain-input", "torque",
+                          "--q1", "2", "--phases", "24", "--schedule", "field", "-o", out)
+    assert code == 0 and "24 phases, field-phase" in stdout and "averaged" not in stdout
+    d = rm.Design.load(out)
+    ref = rm.design_periodic_lqr("goce", gain_input="torque", q=(2, 1, 1), phases=24, schedule="field")
+    assert d.kind == "periodic-lqr" and d.schedule == "field" and d.gain_input == "torque"
+    np.testing.assert_allclose(d.K, ref.K, rtol=1e-12)
+    code, _, err = cli(capsys, "design", "periodic-lqr", "goce", "--q1", "2", "-o", out)
+    assert code == 2
+    assert_one_line_error(err, "projection weights of a torque gain")
+    code, _, err = cli(capsys, "design", "periodic-lqr", "goce", "--schedule", "sun", "-o", out)
+    assert code == 2 and "invalid choice" in err
+    code, _, err = cli(capsys, "design", "lmi", "goce", "--schedule", "field", "-o", out)
+    assert code == 2
+    assert_one_line_error(err, "constant")
 
 
 def test_design_lmi_nominal_vertex(capsys, tmp_path):

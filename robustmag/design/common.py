@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -50,6 +49,12 @@ class Design:
         Name of the mission the design was made for.
     gain_input : {"torque", "dipole"}
         What the gain commands.
+    schedule : {"orbit", "field"}
+        What selects the phase gain of a periodic design: ``"orbit"`` the orbit phase from the
+        ascending node, ``"field"`` the phase of the measured field in orbit axes,
+        ``atan2(b_z / 2, b_x)`` (:func:`~robustmag.model.field.field_phase`; equal to the orbit
+        phase in the aligned dipole field, it follows the real field's drift). Constant designs
+        ignore it.
     """
 
     K: np.ndarray
@@ -62,9 +67,10 @@ class Design:
     info: dict = field(default_factory=dict)
     mission: str = ""
     gain_input: str = "torque"
+    schedule: str = "orbit"
 
     def __post_init__(self):
-        from ..model.loop import GAIN_INPUTS, check_gains
+        from ..model.loop import GAIN_INPUTS, GAIN_SCHEDULES, check_gains
         K = check_gains(self.K, "K")
         K = K[0] if K.shape[0] == 1 and np.ndim(self.K) == 2 else K
         if self.kind not in DESIGN_KINDS:
@@ -72,6 +78,9 @@ class Design:
         if self.gain_input not in GAIN_INPUTS:
             raise InputError(f"gain_input: expected one of {GAIN_INPUTS}, got {self.gain_input!r}",
                              "gain_input")
+        if self.schedule not in GAIN_SCHEDULES:
+            raise InputError(f"schedule: expected one of {GAIN_SCHEDULES}, got {self.schedule!r}",
+                             "schedule")
         q = np.array(self.q, dtype=float)
         if q.shape != (3,) or not np.all(np.isfinite(q)) or np.any(q <= 0):
             raise InputError(f"q: expected three positive weights, got {q.tolist()}", "q")
@@ -95,19 +104,32 @@ class Design:
 
     @property
     def periodic(self) -> bool:
-        """Whether the gain is scheduled on the orbit phase (N > 1)."""
+        """Whether the gain is scheduled (N > 1; on the orbit or the field phase: ``schedule``)."""
         return self.phases > 1
 
     def __repr__(self) -> str:
         shape = "x".join(str(v) for v in self.K.shape)
+        sch = f", schedule={self.schedule!r}" if self.periodic else ""
         return (f"Design({self.label!r}, K {shape}, q={self.q.tolist()}, gain_input="
-                f"{self.gain_input!r}, mission={self.mission!r})")
+                f"{self.gain_input!r}{sch}, mission={self.mission!r})")
 
     def with_q(self, q) -> "Design":
         """The same gain applied through other projection weights (the thesis's figs. 5.3/5.4)."""
         from dataclasses import replace
         return replace(self, q=np.array(q, dtype=float),
                        info={**self.info, "q_design": self.q.tolist()})
+
+    def with_schedule(self, schedule: str) -> "Design":
+        """The same phase gains selected by another schedule (``"orbit"`` or ``"field"``).
+
+        In the aligned dipole field (no node offset) both select the same gain at every time, so
+        the design model's certificates carry over; in the real field the field schedule follows
+        the field's phase (see the class notes).
+        """
+        from dataclasses import replace
+        if schedule == self.schedule:
+            return self
+        return replace(self, schedule=schedule, info={**self.info, "schedule_design": self.schedule})
 
     @property
     def label(self) -> str:
@@ -116,7 +138,8 @@ class Design:
         v = f", {self.gamma_bar_variant}" if self.gamma_bar_variant else ""
         p = f", {self.phases} phases" if self.periodic else ""
         g = ", dipole gain" if self.gain_input == "dipole" else ""
-        return f"{self.kind} (q1={q1:g}{v}{p}{g})"
+        f = ", field-phase" if self.periodic and self.schedule == "field" else ""
+        return f"{self.kind} (q1={q1:g}{v}{p}{f}{g})"
 
     def to_dict(self) -> dict:
         """JSON-serialisable form (read back by :meth:`from_dict`)."""
@@ -125,7 +148,7 @@ class Design:
         return {"kind": self.kind, "K": arr(self.K), "q": arr(self.q), "gamma_bar": arr(self.gamma_bar),
                 "gamma_bar_variant": self.gamma_bar_variant, "inertia_kgm2": arr(self.inertia_kgm2),
                 "parameters": _jsonable(self.parameters), "info": _jsonable(self.info),
-                "mission": self.mission, "gain_input": self.gain_input}
+                "mission": self.mission, "gain_input": self.gain_input, "schedule": self.schedule}
 
     @classmethod
     def from_dict(cls, data: dict) -> "Design":
@@ -134,7 +157,7 @@ class Design:
             raise InputError("design: expected a JSON object with at least 'K' (3x6) and 'q' (3)",
                              "design")
         keys = {"kind", "K", "q", "gamma_bar", "gamma_bar_variant", "inertia_kgm2", "parameters",
-                "info", "mission", "gain_input", "provenance"}
+                "info", "mission", "gain_input", "schedule", "provenance"}
         unknown = set(data) - keys
         if unknown:
             raise InputError(f"design: unknown field(s) {sorted(unknown)}", "design")

@@ -1,12 +1,16 @@
-"""Periodic LQR of the true linearised loop with the magnetic dipole as input.
+"""Periodic LQR of the true linearised loop, the dipole or the projected torque as input.
 
 The averaged LQR (:mod:`robustmag.design.lqr`) designs on the orbit average of the projection.
-Here the design model is the true periodic one: ``dx/dt = A(J) x + B_m(t) m`` with the dipole
-``m`` [A m^2] as input and ``B_m(t) = -B(J) [b(t)]x`` (the torque is ``m x b = -[b]x m``), from
-:class:`~robustmag.model.loop.PeriodicLoop`. The periodic Riccati equation is solved by the
-generic kernel :func:`robustmag.periodic.riccati.periodic_lqr`; the gain is piecewise constant
-over ``N`` equal phases from the ascending node (the phase average of the optimal gain), and
-commands the dipole directly (``gain_input="dipole"``, ``m = -K_k x``). Theory: docs/designs.md.
+Here the design model is the true periodic one, from :class:`~robustmag.model.loop.PeriodicLoop`:
+``dx/dt = A(J) x + B_m(t) m`` with the dipole ``m`` [A m^2] as input and
+``B_m(t) = -B(J) [b(t)]x`` (the torque is ``m x b = -[b]x m``; ``gain_input="dipole"``,
+``m = -K_k x``), or ``dx/dt = A(J) x + B(J) Gamma(q, b(t)) T`` with the ideal torque as input
+(``gain_input="torque"``: the loop realises ``Gamma(q, b) T`` through the measured field, so the
+gain does not depend on the sign of the field's small cross-track component). The periodic
+Riccati equation is solved by the generic kernel :func:`robustmag.periodic.riccati.periodic_lqr`;
+the gain is piecewise constant over ``N`` equal phases from the ascending node (the phase average
+of the optimal gain), selected by the orbit or the field phase (``schedule``). Theory:
+docs/designs.md.
 """
 
 from __future__ import annotations
@@ -17,7 +21,9 @@ import numpy as np
 
 from .. import validate
 from ..mission import check_inertia, load_mission
-from ..model.loop import PeriodicLoop, skew
+from ..errors import InputError
+from ..model.allocation import weighted_projection
+from ..model.loop import GAIN_INPUTS, GAIN_SCHEDULES, PeriodicLoop, skew
 from ..periodic.riccati import periodic_lqr
 from .common import Design, weight_matrix
 from .lqr import FIELD_SAMPLES, default_lqr_weights
@@ -44,8 +50,9 @@ def default_dipole_weight(mission, R_torque=None) -> np.ndarray:
 
 
 def design_periodic_lqr(mission, *, W=None, R=None, phases: int = DEFAULT_PHASES,
-                        inertia=None) -> Design:
-    """Periodic LQR of the true linearised loop, dipole input (module notes).
+                        inertia=None, gain_input: str = "dipole", q=None,
+                        schedule: str = "orbit") -> Design:
+    """Periodic LQR of the true linearised loop, dipole or projected-torque input (module notes).
 
     Parameters
     ----------
@@ -58,7 +65,7 @@ def design_periodic_lqr(mission, *, W=None, R=None, phases: int = DEFAULT_PHASES
         true loop with the dipole as input, give GOCE a roll amplitude of ~8 deg and an
         unstable inertia box (worst rho ~1.18). Pass ``W=mission.controller.lqr_W`` to use them.
     R : array_like (3,) or (3, 3), optional
-        Dipole weight [1 / (A m^2)^2]; default the **torque-equivalent** Bryson weight
+        Input weight. Dipole input: [1 / (A m^2)^2], default the **torque-equivalent** Bryson weight
         ``R_T * mean |b|^2`` of :func:`default_dipole_weight`, so that W and R keep the scale
         balance of Bryson's rule (a bare ``1 / m_max^2`` would be ~1e-6 against W ~ 1e3 and
         make the loop far faster than the orbit). On GOCE this gives a loop certified over the
@@ -66,31 +73,54 @@ def design_periodic_lqr(mission, *, W=None, R=None, phases: int = DEFAULT_PHASES
     phases : int
         Number N of gain phases per orbit (the gain is the phase average of the optimal
         time-varying gain).
+        Torque input: [1 / (N m)^2], default the Bryson torque weight ``R_T``.
     inertia : array_like (3, 3), optional
         Design inertia; default the mission's nominal inertia.
+    gain_input : {"dipole", "torque"}
+        The design model's input (module notes).
+    q : array_like (3,), optional
+        Projection weights of a torque gain (default ``(1, 1, 1)``).
+    schedule : {"orbit", "field"}
+        What selects the phase gain (recorded in the design; the design model is the mission's
+        aligned dipole, where both select the same gain).
 
     Returns
     -------
     Design
-        ``kind="periodic-lqr"``, ``gain_input="dipole"``, ``K`` (N, 3, 6) with ``m = -K_k x``,
-        ``q = (1, 1, 1)`` (unused by a dipole gain). ``info`` holds the closed-loop
+        ``kind="periodic-lqr"``, ``K`` (N, 3, 6) with ``m = -K_k x`` (dipole input) or
+        ``T = -Gamma(q, b) K_k x`` (torque input), ``q`` (unused by a dipole gain). ``info`` holds the closed-loop
         characteristic exponents of the piecewise-constant loop (in units of w0), its spectral
         radius, the Riccati iteration (periods, convergence) and the synthesis time.
     """
     mission = load_mission(mission)
     phases = validate.count(phases, "phases", 1)
+    if gain_input not in GAIN_INPUTS:
+        raise InputError(f"gain_input: expected one of {GAIN_INPUTS}, got {gain_input!r}", "gain_input")
+    if schedule not in GAIN_SCHEDULES:
+        raise InputError(f"schedule: expected one of {GAIN_SCHEDULES}, got {schedule!r}", "schedule")
+    qq = np.ones(3) if q is None else np.asarray(q, dtype=float)
+    if qq.shape != (3,) or not np.all(np.isfinite(qq)) or np.any(qq <= 0):
+        raise InputError(f"q: expected three positive projection weights, got {np.asarray(q).tolist()}", "q")
     J = mission.spacecraft.inertia_kgm2 if inertia is None else check_inertia(inertia, "inertia")
     W_src = "call" if W is not None else "bryson"
-    R_src = "call" if R is not None else "bryson torque-equivalent (R_T mean|b|^2)"
+    R_src = "call" if R is not None else ("bryson torque-equivalent (R_T mean|b|^2)"
+                                          if gain_input == "dipole" else "bryson torque (R_T)")
     if W is None:
         W = default_lqr_weights(mission, inertia=J).W
     W = weight_matrix(W, 6, "W", positive=False)
-    R = default_dipole_weight(mission) if R is None else weight_matrix(R, 3, "R", positive=True)
-    loop = PeriodicLoop(mission, np.zeros((3, 6)), gain_input="dipole", inertias=J)
+    if R is not None:
+        R = weight_matrix(R, 3, "R", positive=True)
+    elif gain_input == "dipole":
+        R = default_dipole_weight(mission)
+    else:
+        R = weight_matrix(default_lqr_weights(mission).R, 3, "R", positive=True)
+    loop = PeriodicLoop(mission, np.zeros((3, 6)), gain_input=gain_input, q=qq, inertias=J)
     A, B = loop.A[0], loop.B[0]
     fld = loop.field
 
     def b_m(t):
+        if gain_input == "torque":
+            return B @ weighted_projection(qq, fld(t))
         return -B @ skew(fld(t))
 
     t0 = time.perf_counter()
@@ -98,10 +128,11 @@ def design_periodic_lqr(mission, *, W=None, R=None, phases: int = DEFAULT_PHASES
     dt = time.perf_counter() - t0
     w0 = mission.orbit.rate_rad_s
     parameters = {"W": W, "R": R, "phases": phases, "W_source": W_src, "R_source": R_src,
-                  "gain": "phase average of R^-1 B_m(t)' X(t)"}
+                  "gain_input": gain_input, "schedule": schedule,
+                  "gain": "phase average of R^-1 B_u(t)' X(t)"}
     info = {"synthesis_time_s": dt, "riccati_periods": res.periods,
             "riccati_convergence": res.convergence, "rho_nominal": res.spectral_radius,
             "exponents_re_w0": (res.exponents.real / w0).tolist(),
             "exponents_im_w0": (res.exponents.imag / w0).tolist()}
-    return Design(K=res.K, q=(1.0, 1.0, 1.0), kind="periodic-lqr", inertia_kgm2=J,
-                  parameters=parameters, info=info, mission=mission.name, gain_input="dipole")
+    return Design(K=res.K, q=qq, kind="periodic-lqr", inertia_kgm2=J, parameters=parameters,
+                  info=info, mission=mission.name, gain_input=gain_input, schedule=schedule)

@@ -23,8 +23,25 @@ from ..errors import InputError
 from ..mission import FIELD_MODELS
 
 __all__ = ["DipoleField", "DipoleFit", "IGRFField", "TabulatedField", "TiltedDipoleField",
-           "field_along_orbit", "field_for", "field_orbit", "fit_dipole_parameters",
+           "field_along_orbit", "field_for", "field_orbit", "field_phase", "fit_dipole_parameters",
            "mission_field"]
+
+
+def field_phase(b) -> np.ndarray:
+    """Phase of a field in orbit axes [rad, in [0, 2 pi)]: ``atan2(b_z / 2, b_x)``.
+
+    In the aligned dipole field (:class:`DipoleField`, ``b = s [sin xi cos th, -cos xi,
+    2 sin xi sin th]`` with ``th = w0 t - eta``) it is ``th`` itself for ``0 < xi < 180 deg``: the
+    orbit phase from the field's node. A gain scheduled on it (``schedule="field"``) follows the
+    phase of the field it measures rather than the clock.
+
+    Parameters
+    ----------
+    b : array_like (..., 3)
+        Field(s) in orbit axes [T].
+    """
+    b = np.asarray(b, dtype=float)
+    return np.mod(np.arctan2(0.5 * b[..., 2], b[..., 0]), 2.0 * np.pi)
 
 
 def field_orbit(t, rate_rad_s: float, strength_T: float, xi_deg: float, eta_deg: float = 0.0) -> np.ndarray:
@@ -105,6 +122,12 @@ class DipoleField:
 
     def __call__(self, t) -> np.ndarray:
         return field_orbit(t, self.rate_rad_s, self.strength_T, self.xi_deg, self.eta_deg)
+
+    @property
+    def phase_origin_s(self) -> float:
+        """The time [s] in ``[0, T)`` at which :func:`field_phase` of this field is 0 (``eta / w0``);
+        the field phase grows at the orbit rate from there."""
+        return float(np.mod(np.deg2rad(self.eta_deg), 2 * np.pi) / self.rate_rad_s)
 
     def harmonics(self, t):
         """The field near times ``t`` as ``b(t + tau) = b_c + cos(w tau) u + sin(w tau) v``.

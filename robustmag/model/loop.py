@@ -10,7 +10,11 @@
   ``gain_input="dipole"`` the gain commands the dipole ``m = -K(t) x`` directly and
   ``T_c = m x b``, so ``F(t) = -[b(t)]x K(t)``;
 * ``K(t)`` piecewise constant over ``N`` equal phases of the orbit from the ascending node:
-  ``K(t) = K_k`` on ``[k T / N, (k + 1) T / N)`` (``N = 1``: a constant gain);
+  ``K(t) = K_k`` on ``[k T / N, (k + 1) T / N)`` (``N = 1``: a constant gain); with
+  ``schedule="field"`` the phase is that of the field the loop measures,
+  ``phi = atan2(b_z / 2, b_x)`` (:func:`~robustmag.model.field.field_phase`), and
+  ``K(t) = K_k`` while ``phi(t)`` is in ``[2 pi k / N, 2 pi (k + 1) / N)`` -- the same gain at
+  every time in the aligned dipole field from its node, the field's own phase in the real one;
 * ``m0 x b`` the residual-dipole torque and ``T_hold`` the **holding torque**: the constant
   torque that holds the orbit-frame attitude of a satellite with products of inertia
   (``w0^2 [4 J23, -3 J13, -J12]``, :func:`robustmag.model.dynamics.holding_torque`); with no
@@ -32,26 +36,19 @@ import numpy as np
 
 from ..errors import InputError
 from ..periodic import floquet
-from ..periodic.lifted import affine_factor_product
 from .allocation import dipole_command, weighted_projection
 from .dynamics import linear_matrices
-from .field import DipoleField
+from .field import DipoleField, field_phase
+from .loop_sampled import SampledDataMixin, sample_count, skew
+
+__all__ = ["DEFAULT_METHOD", "DEFAULT_RTOL", "GAIN_INPUTS", "GAIN_SCHEDULES", "PeriodicLoop",
+           "check_gains", "gain_of", "residual_dipole", "sample_count", "skew"]
 
 GAIN_INPUTS = ("torque", "dipole")
-_MAX_ZOH_BYTES = 200e6
+GAIN_SCHEDULES = ("orbit", "field")
 _MAX_FAST_STEPS = 8192          # segments per orbit beyond which a fast loop gets one fixed evaluation          # memory of the exact sampled-data maps per chunk of inertias
 DEFAULT_RTOL = 1e-6
 DEFAULT_METHOD = "magnus6"
-
-
-def skew(v) -> np.ndarray:
-    """Cross-product matrices ``[v]x`` (..., 3, 3) of vectors (..., 3)."""
-    v = np.asarray(v, dtype=float)
-    z = np.zeros(v.shape[:-1] + (3, 3))
-    z[..., 0, 1], z[..., 0, 2] = -v[..., 2], v[..., 1]
-    z[..., 1, 0], z[..., 1, 2] = v[..., 2], -v[..., 0]
-    z[..., 2, 0], z[..., 2, 1] = -v[..., 1], v[..., 0]
-    return z
 
 
 def _check_inertias(J):
@@ -115,33 +112,6 @@ def residual_dipole(mission, value) -> np.ndarray:
     return arr
 
 
-def _dominant_condition(M) -> np.ndarray:
-    """Eigenvalue condition number ``|y| |x| / |y^H x|`` of the largest eigenvalue of each M."""
-    lam, V = np.linalg.eig(M)
-    k = np.argmax(np.abs(lam), axis=-1)
-    with np.errstate(all="ignore"):
-        W = np.linalg.inv(V)                                   # rows: left eigenvectors, y^H x = 1
-        idx = np.arange(M.shape[0])
-        x = V[idx, :, k]
-        y = W[idx, k, :]
-        kappa = np.linalg.norm(x, axis=-1) * np.linalg.norm(y, axis=-1)
-    return np.where(np.isfinite(kappa), kappa, np.inf)
-
-
-def sample_count(period_s: float, sample_time_s: float) -> int:
-    """``N_s = round(T / Ts)`` samples per orbit of period ``period_s`` [s] (at least 4)."""
-    ts = sample_time_s
-    if isinstance(ts, bool) or not isinstance(ts, (int, float, np.floating, np.integer)) \
-            or not (math.isfinite(ts) and ts > 0):
-        raise InputError(f"sample_time_s: expected a positive sample time [s], got {ts!r}",
-                         "sample_time_s")
-    n = int(round(period_s / ts))
-    if n < 4:
-        raise InputError(f"sample_time_s: {ts} s gives {n} samples per orbit; expected at least 4",
-                         "sample_time_s")
-    return n
-
-
 def gain_of(design, mission=None, q=None, gain_input=None):
     """``(gains (N, 3, 6), q, gain_input)`` of a design, a loop or a bare gain array.
 
@@ -180,7 +150,7 @@ def gain_of(design, mission=None, q=None, gain_input=None):
                      f"gain array, got {type(design).__name__}", "design")
 
 
-class PeriodicLoop:
+class PeriodicLoop(SampledDataMixin):
     """The true periodic closed loop of a mission with a given gain.
 
     Parameters
@@ -204,10 +174,13 @@ class PeriodicLoop:
         Residual dipole [A m^2]: None -> the mission's; 0 switches it off.
     holding_torque : bool
         Include the holding torque of the products of inertia (as the disturbance ``-T_hold``).
+    schedule : {"orbit", "field"}, optional
+        What selects the phase gain of a periodic gain (module notes); default the design's
+        (``"orbit"`` for a bare array).
     """
 
     def __init__(self, mission, design, *, q=None, gain_input=None, field=None, inertias=None,
-                 residual_dipole_Am2=None, holding_torque: bool = True):
+                 residual_dipole_Am2=None, holding_torque: bool = True, schedule=None):
         from ..mission import Mission, load_mission
         if not isinstance(mission, Mission):
             mission = load_mission(mission)
@@ -218,11 +191,20 @@ class PeriodicLoop:
         if qq.shape != (3,) or not np.all(np.isfinite(qq)) or np.any(qq <= 0):
             raise InputError(f"q: expected three positive projection weights, got {qq.tolist()}", "q")
         self.gains, self.q, self.gain_input = K, qq, gi
+        self.schedule = getattr(design, "schedule", "orbit") if schedule is None else schedule
+        if self.schedule not in GAIN_SCHEDULES:
+            raise InputError(f"schedule: expected one of {GAIN_SCHEDULES}, got {self.schedule!r}",
+                             "schedule")
         self.gains.setflags(write=False)
         self.field = DipoleField.from_mission(mission) if field is None else field
         if not (callable(self.field) and hasattr(self.field, "period_s")):
             raise InputError("field: expected a field model with period_s and __call__(t) -> (..., 3) "
                              "[T] in orbit axes", "field")
+        xi = getattr(self.field, "xi_deg", 90.0)
+        if self.schedule == "field" and K.shape[0] > 1 and abs(math.sin(math.radians(xi))) < 0.05:
+            raise InputError(f"schedule: a field-phase schedule needs a field that turns in the "
+                             f"orbit plane, but the field's inclination is xi = {xi:g} deg (|sin xi| "
+                             f"< 0.05): use schedule='orbit'", "schedule")
         if inertias is None:
             inertias = mission.spacecraft.inertia_kgm2
         self.inertias, self.batched = _check_inertias(inertias)
@@ -253,6 +235,28 @@ class PeriodicLoop:
         return self.phases > 1
 
     @property
+    def field_scheduled(self) -> bool:
+        """Whether the phase gains are selected by the measured field's phase."""
+        return self.periodic and self.schedule == "field"
+
+    def phase_origin_s(self) -> float:
+        """A time [s] at which a gain phase starts: 0 for the orbit schedule; for the field
+        schedule the time at which the field's phase is 0 (a :class:`DipoleField`: ``eta / w0``).
+
+        The continuous loop's Floquet multipliers (invariant under the start time) are computed
+        over ``[t_s, t_s + T]`` from it, so that no integration segment straddles a gain switch.
+        """
+        if not self.field_scheduled:
+            return 0.0
+        origin = getattr(self.field, "phase_origin_s", None)
+        if origin is None:
+            raise InputError(
+                f"schedule: the continuous loop of a field-phase-scheduled gain needs a field whose "
+                f"phase grows uniformly (a DipoleField), got {type(self.field).__name__}: certify "
+                "the sampled-data loop (sample_time_s=) or use schedule='orbit'", "schedule")
+        return float(origin)
+
+    @property
     def n(self) -> int:
         """Number of inertias in the batch."""
         return self.inertias.shape[0]
@@ -271,6 +275,8 @@ class PeriodicLoop:
 
     def __repr__(self) -> str:
         kind = f"periodic gain, {self.phases} phases" if self.periodic else "constant gain"
+        if self.field_scheduled:
+            kind += " on the field phase"
         return (f"PeriodicLoop(mission={self.mission.name!r}, {self.label!r}, {kind}, "
                 f"gain_input={self.gain_input!r}, q={self.q.tolist()}, inertias={self.n}, "
                 f"field={type(self.field).__name__}, residual_dipole_Am2="
@@ -280,6 +286,7 @@ class PeriodicLoop:
         """JSON-serialisable description (recorded in results)."""
         fd = self.field.to_dict() if hasattr(self.field, "to_dict") else {"model": repr(self.field)}
         return {"design": self.label, "phases": self.phases, "gain_input": self.gain_input,
+                "schedule": self.schedule,
                 "q": self.q.tolist(), "field": fd, "inertias": self.n,
                 "residual_dipole_Am2": self.residual_dipole_Am2.tolist(),
                 "holding_torque": self.include_holding_torque}
@@ -287,8 +294,13 @@ class PeriodicLoop:
     # ------------------------------------------------------------------ frozen time
     def phase_index(self, t, *, right: bool = False) -> np.ndarray:
         """Gain phase ``k`` active at times ``t`` [s] (``right=True``: the phase of ``[t - 0, t)``,
-        for the end point of an interval)."""
-        s = np.asarray(t, dtype=float) / self.period_s * self.phases
+        for the end point of an interval). The field schedule reads the loop's field at ``t``."""
+        if self.phases == 1:
+            return np.zeros(np.shape(t), dtype=int)
+        if self.schedule == "field":
+            s = field_phase(self.field(t)) / (2 * np.pi) * self.phases
+        else:
+            s = np.asarray(t, dtype=float) / self.period_s * self.phases
         # a time on a phase boundary (up to rounding: k T / N computed in floating point) starts
         # the next phase
         tol = 1e-9
@@ -413,13 +425,20 @@ class PeriodicLoop:
         try:
             with np.errstate(over="ignore", invalid="ignore"):
                 _, info = floquet.floquet_multipliers(
-                    self.closed_loop, self.period_s, steps=steps, method=method, eig=eig, rtol=rtol,
+                    self._aligned_closed_loop(), self.period_s, steps=steps, method=method, eig=eig, rtol=rtol,
                     vectorized=True, segments=self.phases, min_steps=min_steps, return_info=True)
         except InputError:
             raise
         except (ValueError, np.linalg.LinAlgError, FloatingPointError):
             info = self._failed(method, rtol)
         return self._squeezed(info)
+
+    def _aligned_closed_loop(self):
+        """``t -> A_cl(t_s + t)`` with ``t_s`` = :meth:`phase_origin_s` (the loop itself when 0)."""
+        ts = self.phase_origin_s()
+        if ts == 0.0:
+            return self.closed_loop
+        return lambda t: self.closed_loop(np.asarray(t, dtype=float) + ts)
 
     def _fast(self, method, rtol):
         """Multipliers of a loop too fast for the adaptive refinement, from log-moduli.
@@ -439,7 +458,7 @@ class PeriodicLoop:
             with np.errstate(all="ignore"), warnings.catch_warnings():
                 warnings.simplefilter("ignore", RuntimeWarning)
                 for st in (fine, coarse):
-                    ex, info = floquet.floquet_exponents(self.closed_loop, self.period_s, steps=st,
+                    ex, info = floquet.floquet_exponents(self._aligned_closed_loop(), self.period_s, steps=st,
                                                          method=method, eig="product", rtol=rtol,
                                                          vectorized=True, return_info=True)
                     logs.append(np.max(np.atleast_2d(ex).real, axis=-1) * self.period_s)
@@ -468,163 +487,6 @@ class PeriodicLoop:
         """``max |multiplier|`` (float, or (n,) for a batch)."""
         return self.multipliers(sample_time_s, **kw).spectral_radius
 
-    def sample_count(self, sample_time_s: float) -> int:
-        """``N_s = round(T / Ts)`` samples per orbit (at least 4)."""
-        return sample_count(self.period_s, sample_time_s)
-
-    def discrete_gains(self, samples: int) -> np.ndarray:
-        """Dipole gains ``K_d,k`` (N_s, 3, 6) of the sampled controller, ``m_k = -K_d,k x_k``.
-
-        A torque gain gives ``K_d,k = [b_k]x Gamma(q, b_k) K(t_k) / |b_k|^2`` (the dipole that
-        realises the projected torque at the sample); a dipole gain is used as it is.
-        """
-        tk = np.arange(samples) * self.period_s / samples
-        K = self.gain(tk)
-        if self.gain_input == "dipole":
-            return K
-        b = self.field(tk)
-        return skew(b) @ weighted_projection(self.q, b) @ K / np.einsum("ni,ni->n", b, b)[:, None, None]
-
-    def zoh_parts(self, sample_time_s: float, *, index=slice(None), expm=None):
-        """The exact one-sample maps in factored form: ``F_k = Phi + P C_k``.
-
-        Needs a field with ``harmonics(t)`` (``b(t_k + tau) = b_c + cos(w tau) u_k +
-        sin(w tau) v_k``, exact for the dipole). Over one sample ``x_{k+1} = Phi x_k +
-        Gamma_k m_k`` with ``Phi = e^{A h}`` and
-        ``Gamma_k = -(P_0 [b_c]x + P_c [u_k]x + P_s [v_k]x)``, where
-        ``P_0 = int_0^h e^{A(h - tau)} B dtau`` and ``P_c``, ``P_s`` are its cosine and sine
-        moments, all read from one 15x15 matrix exponential per inertia (the state augmented with
-        an oscillator at the rate w, Van Loan's construction). With ``m_k = -K_d,k x_k``:
-        ``P = [P_0 P_c P_s]`` and ``C_k = [[b_c]x K_d,k; [u_k]x K_d,k; [v_k]x K_d,k]``.
-
-        Parameters
-        ----------
-        expm : callable, optional
-            Stacked matrix exponential; default the package's batched Taylor
-            :func:`~robustmag.periodic.floquet.batched_expm` (the error estimate also uses
-            :func:`scipy.linalg.expm`'s Pade).
-
-        Returns
-        -------
-        Phi : ndarray (n, 6, 6)
-        P : ndarray (n, 6, 9)
-        C : ndarray (N_s, 9, 6)
-        """
-        if not hasattr(self.field, "harmonics"):
-            raise InputError("field: the exact sampled-data maps need a field with harmonics(t); "
-                             "use method='magnus6' for other fields", "field")
-        expm = floquet.batched_expm if expm is None else expm
-        ns = self.sample_count(sample_time_s)
-        h = self.period_s / ns
-        tk = np.arange(ns) * h
-        w, b_c, u, v = self.field.harmonics(tk)
-        A, B = self.A[index], self.B[index]
-        nb = A.shape[0]
-        Z = np.zeros((nb, 15, 15))
-        Z[:, :6, :6] = A
-        Z[:, :6, 6:9] = B
-        Z[:, :6, 9:12] = B
-        Z[:, 9:12, 12:15] = -w * np.eye(3)
-        Z[:, 12:15, 9:12] = w * np.eye(3)
-        E = expm(Z * h)
-        Phi, P0, Pc, Ps = E[:, :6, :6], E[:, :6, 6:9], E[:, :6, 9:12], -E[:, :6, 12:15]
-        key = ("zoh C", ns)
-        if key not in self._cache:
-            Kd = self.discrete_gains(ns)                                  # (N_s, 3, 6)
-            self._cache[key] = np.ascontiguousarray(
-                np.concatenate([skew(b_c) @ Kd, skew(u) @ Kd, skew(v) @ Kd], axis=1))  # (N_s, 9, 6)
-        C = self._cache[key]
-        P = np.concatenate([P0, Pc, Ps], axis=2)                                  # (n, 6, 9)
-        return np.ascontiguousarray(Phi), P, C
-
-    def zoh_factors(self, sample_time_s: float, *, index=slice(None), expm=None) -> np.ndarray:
-        """Exact one-sample maps ``F_k = e^{A h} - Gamma_k K_d,k`` (n, N_s, 6, 6) of the sampled
-        loop (see :meth:`zoh_parts`)."""
-        Phi, P, C = self.zoh_parts(sample_time_s, index=index, expm=expm)
-        F = P[:, None] @ C[None]                                                  # (n, N_s, 6, 6)
-        F += Phi[:, None]
-        return F
-
-    def _sampled(self, sample_time_s, rtol, substeps, method, eig):
-        n = self.sample_count(sample_time_s)
-        if method == "exact":
-            return self._sampled_exact(sample_time_s, eig)
-        A, B = self.A, self.B
-
-        def bm(t):
-            t = np.asarray(t, dtype=float)
-            S = skew(self.field(t))                                      # m x b = -[b]x m
-            if t.ndim == 0:
-                return -B @ S
-            return -np.einsum("bij,mjk->bmik", B, S)
-
-        def am(t):
-            t = np.asarray(t, dtype=float)
-            return A if t.ndim == 0 else np.repeat(A[:, None], t.size, axis=1)
-
-        _, info = floquet.lifted_multipliers(am, bm, self.discrete_gains(n), self.period_s,
-                                             substeps=substeps, method=method, eig=eig, rtol=rtol,
-                                             vectorized=True, return_info=True)
-        return self._squeezed(info)
-
-    def _sampled_exact(self, sample_time_s, eig):
-        """Multipliers from the exact ZOH maps.
-
-        The spectral radius comes from the formed, renormalised lifted map (``eig="product"`` or
-        ``"auto"``; its small multipliers may be lost, the largest is not), built by
-        :func:`~robustmag.periodic.lifted.affine_factor_product` without storing the factors,
-        or from the periodic Schur iteration on the stored factors (``eig="periodic_schur"``,
-        chunked over inertias). Its error estimate adds two terms: the difference to an
-        independent evaluation (the maps from :func:`scipy.linalg.expm`'s Pade instead of the
-        package's Taylor exponential), and a rounding bound
-        ``16 eps N_s kappa max(1, rho)`` with ``kappa`` the eigenvalue condition number of the
-        largest multiplier of the lifted map (large for a strongly non-normal map).
-        """
-        import scipy.linalg
-        ns = self.sample_count(sample_time_s)
-        Phi_a, P_a, C = self.zoh_parts(sample_time_s)
-        Phi_b, P_b, _ = self.zoh_parts(sample_time_s, expm=scipy.linalg.expm)
-        n = self.n
-        mu = np.full((n, 6), np.inf + 0j)
-        err = np.full(n, np.inf)
-        schur = np.zeros(n, dtype=bool)
-        cond = np.full(n, np.inf)
-        with np.errstate(all="ignore"):
-            if eig == "periodic_schur":
-                chunk = max(1, int(_MAX_ZOH_BYTES // (ns * 36 * 8 * 3)))
-                for lo in range(0, n, chunk):
-                    sl = slice(lo, min(n, lo + chunk))
-                    F = P_a[sl, None] @ C[None]
-                    F += Phi_a[sl, None]
-                    ok = np.all(np.isfinite(F), axis=(1, 2, 3))
-                    if ok.any():
-                        sp = floquet._spectrum(F[ok], "periodic_schur")
-                        idx = np.arange(lo, sl.stop)[ok]
-                        mu[idx], schur[idx], cond[idx] = sp.mu, sp.schur, sp.cond
-            else:
-                prod, logscale = affine_factor_product(Phi_a, P_a, C)
-                ok = np.all(np.isfinite(prod), axis=(1, 2)) & np.isfinite(logscale)
-                lam = np.linalg.eigvals(np.where(ok[:, None, None], prod, 0.0))
-                order = np.argsort(-np.abs(lam), axis=-1, kind="stable")
-                lam = np.take_along_axis(lam, order, axis=-1)
-                mu_ok = lam * np.exp(logscale)[:, None]
-                mu[ok] = mu_ok[ok]
-                sv = np.linalg.svd(np.where(ok[:, None, None], prod, 0.0), compute_uv=False)
-                cond[ok] = (sv[:, 0] / sv[:, -1])[ok]
-            prod_b, logscale_b = affine_factor_product(Phi_b, P_b, C)
-            ok_b = np.all(np.isfinite(prod_b), axis=(1, 2)) & np.isfinite(logscale_b)
-            lam_b = np.linalg.eigvals(np.where(ok_b[:, None, None], prod_b, 0.0))
-            rb = np.exp(logscale_b + np.log(np.max(np.abs(lam_b), axis=-1)))
-            kappa = _dominant_condition(np.where(ok_b[:, None, None], prod_b, np.eye(6)))
-            ra = np.max(np.abs(mu), axis=-1)
-            good = np.isfinite(ra) & ok_b
-            err[good] = (np.abs(ra - rb) + 16 * np.finfo(float).eps * ns * kappa
-                         * np.maximum(1.0, ra))[good]
-            mu = floquet._sort_spectrum(mu, np.log(np.abs(mu)), np.angle(mu))[0]
-            spec = floquet._Spectrum(mu, np.log(np.abs(mu)), np.angle(mu), schur, cond)
-        info = floquet._result(spec, err, (n,), 1, "exact", 0.0, True, ns)
-        return self._squeezed(info)
-
     def _squeezed(self, info):
         if self.batched:
             return info
@@ -648,7 +510,7 @@ class PeriodicLoop:
         sub = max(1, -(-intervals_per_orbit // N))           # intervals per phase
         m = N * sub
         k = np.repeat(np.arange(m), x.size)
-        t = (k + (np.tile(x, m) + 1) / 2) * T / m
+        t = (k + (np.tile(x, m) + 1) / 2) * T / m + self.phase_origin_s()
         F = self.feedback(t, phase=k // sub)
         return np.einsum("m,mij->ij", np.tile(w, m) / (2 * m), F)
 

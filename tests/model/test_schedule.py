@@ -1,0 +1,105 @@
+"""Gain schedules: the orbit phase vs the phase of the measured field (``schedule="field"``)."""
+
+import numpy as np
+import pytest
+
+import robustmag as rm
+from robustmag.errors import InputError
+from robustmag.model.field import DipoleField, field_phase
+from robustmag.simulation.linear import simulate_linear
+
+N_PHASES = 8
+
+
+@pytest.fixture(scope="module")
+def periodic(goce, lqr):
+    """An orbit-phase-scheduled gain: the LQR gain modulated by +-40 % over 8 phases."""
+    k = np.arange(N_PHASES)
+    K = lqr.K[None] * (1 + 0.4 * np.sin(2 * np.pi * k / N_PHASES))[:, None, None]
+    return rm.Design(K=K, q=lqr.q)
+
+
+def _field(goce, eta_deg, xi_deg=None):
+    o = goce.orbit
+    return DipoleField(o.rate_rad_s, o.field_strength_T, o.xi_deg if xi_deg is None else xi_deg,
+                       eta_deg)
+
+
+@pytest.mark.parametrize("xi", [20.0, 96.0, 150.0])
+@pytest.mark.parametrize("eta", [0.0, 17.0, -40.0])
+def test_field_phase_of_the_dipole_is_its_orbit_phase(goce, xi, eta):
+    f = _field(goce, eta, xi)
+    t = np.linspace(0.0, 3 * f.period_s, 1001)
+    theta = np.mod(goce.orbit.rate_rad_s * t - np.deg2rad(eta), 2 * np.pi)
+    d = np.angle(np.exp(1j * (field_phase(f(t)) - theta)))
+    assert np.max(np.abs(d)) < 1e-12
+    assert np.all((field_phase(f(t)) >= 0) & (field_phase(f(t)) < 2 * np.pi))
+    # the phase origin is where the field phase is zero
+    assert abs(np.angle(np.exp(1j * field_phase(f(f.phase_origin_s))))) < 1e-12
+
+
+def test_field_schedule_equals_orbit_schedule_in_the_aligned_dipole(goce, periodic):
+    J = goce.spacecraft.inertia_box.vertices()[:3]
+    a = rm.PeriodicLoop(goce, periodic, inertias=J)
+    b = rm.PeriodicLoop(goce, periodic.with_schedule("field"), inertias=J)
+    assert b.schedule == "field" and b.field_scheduled and not a.field_scheduled
+    t = np.arange(5370) * a.period_s / 5370
+    assert np.array_equal(a.phase_index(t), b.phase_index(t))
+    assert np.array_equal(a.phase_index(t, right=True), b.phase_index(t, right=True))
+    ca, cb = a.multipliers(), b.multipliers()
+    assert np.array_equal(ca.multipliers, cb.multipliers)
+    sa, sb = a.multipliers(60.0), b.multipliers(60.0)
+    assert np.array_equal(sa.multipliers, sb.multipliers)
+
+
+def test_field_schedule_follows_a_shifted_field(goce, periodic):
+    # with a node offset eta the whole field-scheduled loop is the eta = 0 loop shifted in time:
+    # the same Floquet multipliers (continuous: started at the phase origin; sampled: the shift
+    # is a whole number of samples). The orbit schedule is not: its gains no longer match the
+    # field they were made for.
+    J = goce.spacecraft.inertia_box.vertices()[:4]
+    ns = 96
+    eta = 360.0 * 5 / ns                                   # five samples
+    base = rm.PeriodicLoop(goce, periodic.with_schedule("field"), inertias=J)
+    shifted = rm.PeriodicLoop(goce, periodic.with_schedule("field"), inertias=J,
+                              field=_field(goce, eta))
+    orbit = rm.PeriodicLoop(goce, periodic, inertias=J, field=_field(goce, eta))
+    r0, r1 = base.multipliers(), shifted.multipliers()
+    assert np.allclose(r1.spectral_radius, r0.spectral_radius, rtol=1e-8)
+    assert np.max(np.abs(orbit.multipliers().spectral_radius - r0.spectral_radius)) > 1e-3
+    ts = base.period_s / ns
+    s0, s1 = base.multipliers(ts), shifted.multipliers(ts)
+    assert np.allclose(s1.spectral_radius, s0.spectral_radius, rtol=1e-9)
+    # and a linear simulation of the shifted loop started at the shift is the base one
+    kw = dict(orbits=2.0, steps_per_orbit=384, output_per_orbit=96, inertia=J[0])
+    y0 = simulate_linear(goce, base, **kw)
+    y1 = simulate_linear(goce, shifted, t0_s=eta / 360.0 * base.period_s, **kw)
+    assert np.allclose(y1.x, y0.x, rtol=1e-7, atol=1e-12 * np.abs(y0.x).max())
+
+
+def test_schedule_round_trip_and_errors(goce, periodic, tmp_path):
+    d = periodic.with_schedule("field")
+    assert "field-phase" in d.label and d.info["schedule_design"] == "orbit"
+    assert d.with_schedule("field") is d
+    p = d.save(tmp_path / "d.json")
+    e = rm.load_design(p)
+    assert e.schedule == "field" and np.array_equal(e.gains, d.gains)
+    assert rm.Design.from_dict({k: v for k, v in periodic.to_dict().items() if k != "schedule"}).schedule == "orbit"
+    with pytest.raises(InputError, match="schedule"):
+        rm.Design(K=periodic.K, q=periodic.q, schedule="clock")
+    with pytest.raises(InputError, match="schedule"):
+        rm.PeriodicLoop(goce, periodic, schedule="sun")
+    with pytest.raises(InputError, match="turns in the orbit plane"):
+        rm.PeriodicLoop(goce, d, field=_field(goce, 0.0, xi_deg=0.5))
+
+    class Wobbly:                    # a periodic field without a uniform phase
+        period_s = goce.orbit.period_s
+        periodic = True
+
+        def __call__(self, t):
+            return _field(goce, 0.0)(t) * (1 + 0.1 * np.cos(goce.orbit.rate_rad_s * np.asarray(t)))[..., None]
+
+    loop = rm.PeriodicLoop(goce, d, field=Wobbly())
+    with pytest.raises(InputError, match="sampled-data"):
+        loop.multipliers()
+    assert np.isfinite(loop.multipliers(60.0, method="magnus6").spectral_radius)
