@@ -25,11 +25,14 @@ from ..errors import InfeasibleDesign, InputError, SolverFailure, VerificationEr
 from ..mission import load_mission
 from ..model.loop import PeriodicLoop
 from ..serialize import jsonable
-from ..simulation.linear import simulate_linear
+from ..simulation.linear import simulate_linear, steady_state
 from ..simulation.result import beyond_small_angles
 from .tuning import GOAL_DEG, tune_gain
 
-__all__ = ["DEFAULT_SEARCH_BASE", "DEFAULT_SEARCH_GRID", "search_design"]
+__all__ = ["DEFAULT_SEARCH_BASE", "DEFAULT_SEARCH_GRID", "SCORES", "search_design"]
+
+SCORES = ("worst", "nominal")
+"""What :func:`search_design` ranks by: the worst steady amplitudes over the box, or the nominal."""
 
 
 DEFAULT_SEARCH_BASE = {"loop": "periodic", "angle_weights": (1.0, 0.2, 2.0), "decay_rate_w0": 0.02,
@@ -59,7 +62,8 @@ def search_design(mission, *, margin_rho: float = 0.9, grid=None, base=None, sam
                   seed: int = 0, orbits: float = 10.0, residual_dipole_Am2=None, goal_deg=GOAL_DEG,
                   refine_top: int = 2, certify_top: int = 3, tune_top: int = 1,
                   tune_evaluations: int = 4000, tune_target_rho=None, sampled_check: bool = True,
-                  require_margin: bool = True, progress: bool = False) -> Design:
+                  require_margin: bool = True, progress: bool = False, score: str = "worst",
+                  score_samples: int | None = None) -> Design:
     """Search the free LMI parameters and keep the designs whose TRUE periodic loop is certified.
 
     For every grid point an LMI design is made (:func:`design_lmi` with ``base`` and the point),
@@ -82,7 +86,14 @@ def search_design(mission, *, margin_rho: float = 0.9, grid=None, base=None, sam
        **sampled-data** loop at the mission's sample time at the nominal inertia and the vertices;
        a design is kept if every certificate ``meets(margin_rho)``.
 
-    The score is ``roll / goal_roll + yaw / goal_yaw`` (nominal steady amplitudes [deg]).
+    The score (``score="worst"``, default: robust performance) is ``roll / goal_roll +
+    yaw / goal_yaw`` with the **worst** periodic steady-state amplitudes [deg] over the box: the
+    32 vertices and ``score_samples`` random inertias (exact steady state of the linear loop,
+    :func:`robustmag.simulation.linear.steady_state`; +inf if the loop is unstable at one of
+    them), computed for the designs stable at every vertex. ``score="nominal"`` ranks by the
+    nominal amplitudes of a linear simulation (the earlier behaviour). The tuning step's own
+    objective is nominal (:func:`~robustmag.workflows.tuning.tune_gain`); its result is ranked by
+    the chosen score like every candidate.
 
     Parameters
     ----------
@@ -114,6 +125,10 @@ def search_design(mission, *, margin_rho: float = 0.9, grid=None, base=None, sam
         ``margin_rho - 0.02`` (the worst case over the box can lie between the vertices).
     sampled_check : bool
         Also certify the sampled-data loop (zero-order hold at ``mission.controller.sample_time_s``).
+    score : {"worst", "nominal"}
+        What ranks the candidates (see above).
+    score_samples : int, optional
+        Random inertias of the worst-case score (default ``samples``; seed ``seed``).
     require_margin : bool
         If True (default) and no design meets ``margin_rho``, raise :class:`InfeasibleDesign`
         (its ``table`` attribute holds the search table). If False, return the best-scoring
@@ -141,6 +156,10 @@ def search_design(mission, *, margin_rho: float = 0.9, grid=None, base=None, sam
     require_margin = validate.boolean(require_margin, "require_margin")
     progress = validate.boolean(progress, "progress")
     goal = validate.vector(goal_deg, 2, "goal_deg", positive=True)
+    if score not in SCORES:
+        raise InputError(f"score: expected one of {SCORES}, got {score!r}", "score")
+    score_samples = samples if score_samples is None else validate.count(score_samples,
+                                                                          "score_samples", 0)
     tune_rho = margin_rho - 0.02 if tune_target_rho is None else \
         validate.number(tune_target_rho, "tune_target_rho", lo=0.0, hi=1.0, open_lo=True,
                         open_hi=True)
@@ -157,6 +176,7 @@ def search_design(mission, *, margin_rho: float = 0.9, grid=None, base=None, sam
     rd = mission.spacecraft.residual_dipole_Am2 if residual_dipole_Am2 is None else \
         validate.vector(residual_dipole_Am2, 3, "residual_dipole_Am2")
     V = mission.spacecraft.inertia_box.vertices()
+    J_score = np.concatenate([V, mission.spacecraft.inertia_box.sample(score_samples, seed=seed)])
     m_max = mission.magnetorquers.m_max_Am2
     t_start = time.perf_counter()
     table, designs = [], []
@@ -207,6 +227,18 @@ def search_design(mission, *, margin_rho: float = 0.9, grid=None, base=None, sam
                    roll_deg=float(amp[0]), pitch_deg=float(amp[1]), yaw_deg=float(amp[2]),
                    peak_dipole_Am2=peak.tolist(), diverged=failed,
                    score=float(amp[0] / goal[0] + amp[2] / goal[1]))
+        if score == "worst":
+            worst = np.full(3, math.inf)
+            if rv.max() < 1:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore", RuntimeWarning)
+                    ss = steady_state(mission, d, residual_dipole_Am2=rd, inertia=J_score,
+                                      steps_per_orbit=500)
+                if np.all(ss.stable):
+                    worst = np.max(ss.amplitude_deg, axis=0)
+            row.update(worst_roll_deg=float(worst[0]), worst_pitch_deg=float(worst[1]),
+                       worst_yaw_deg=float(worst[2]), nominal_score=row["score"],
+                       score=float(worst[0] / goal[0] + worst[2] / goal[1]))
         ok_dipole = bool(np.all(peak <= m_max)) and not failed
         row["status"] = ("screened" if rv.max() <= margin_rho and ok_dipole else
                          "rejected: dipole limit" if not ok_dipole else "rejected: vertex rho")
@@ -268,6 +300,7 @@ def search_design(mission, *, margin_rho: float = 0.9, grid=None, base=None, sam
             best = (row, d)
     elapsed = time.perf_counter() - t_start
     summary = {"margin_rho": margin_rho, "goal_deg": goal.tolist(), "samples": samples, "seed": seed,
+               "score": score, "score_inertias": int(len(J_score)) if score == "worst" else 1,
                "elapsed_s": elapsed, "n_candidates": len(table)}
     if best is None:
         stable = [x for x in designs if x[0].get("vertex_rho_max", math.inf) < 1]
@@ -277,8 +310,8 @@ def search_design(mission, *, margin_rho: float = 0.9, grid=None, base=None, sam
         if designs:
             rmin = min(designs, key=lambda x: x[0]["vertex_rho_max"])[0]
             sbest = min(designs, key=lambda x: x[0]["score"])[0]
-            msg += (f"; smallest vertex rho {rmin['vertex_rho_max']:.3f} ({rmin['origin']}); best nominal "
-                    f"score {sbest['score']:.2f} (roll {sbest['roll_deg']:.3f} deg, yaw "
+            msg += (f"; smallest vertex rho {rmin['vertex_rho_max']:.3f} ({rmin['origin']}); best {score} "
+                    f"score {sbest['score']:.2f} (nominal roll {sbest['roll_deg']:.3f} deg, yaw "
                     f"{sbest['yaw_deg']:.3f} deg) with vertex rho {sbest['vertex_rho_max']:.3f} at "
                     f"vertex {sbest['worst_vertex']}")
         if require_margin or not pool:

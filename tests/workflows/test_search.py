@@ -7,6 +7,7 @@ import pytest
 
 from robustmag.design.lmi import design_lmi
 from robustmag.errors import InfeasibleDesign, InputError
+from robustmag.simulation.linear import steady_state
 from robustmag.workflows.search import search_design
 
 
@@ -22,6 +23,21 @@ def test_search_reports_its_table_and_honours_the_margin(goce):
     assert 0 < row["nominal_rho"] < 0.9 and row["vertex_rho_max"] > 0.9
     assert row["roll_deg"] > 0 and row["yaw_deg"] > 0 and len(row["peak_dipole_Am2"]) == 3
     assert row["params"]["max_natural_freq_w0"] == math.inf
+    # robust-performance score: worst steady amplitudes over the vertices (+ samples), from an
+    # independent steady-state call; infinite when the loop is unstable at some vertex
+    worst = np.array([row["worst_roll_deg"], row["worst_pitch_deg"], row["worst_yaw_deg"]])
+    goal = d.info["search_summary"]["goal_deg"]
+    assert row["score"] == pytest.approx(worst[0] / goal[0] + worst[2] / goal[1])
+    assert row["nominal_score"] == pytest.approx(row["roll_deg"] / goal[0] + row["yaw_deg"] / goal[1])
+    if row["vertex_rho_max"] < 1:
+        ss = steady_state(goce, d, inertia=goce.spacecraft.inertia_box.vertices(), steps_per_orbit=500)
+        assert np.allclose(worst, np.max(ss.amplitude_deg, axis=0), rtol=1e-9)
+        assert worst[0] > row["roll_deg"]            # the products of inertia act over the box
+    else:
+        assert np.all(np.isinf(worst))
+    n = search_design(goce, grid=grid, samples=0, refine_top=0, tune_top=0, require_margin=False,
+                      score="nominal").info["search"][0]
+    assert n["score"] == pytest.approx(row["nominal_score"]) and "worst_roll_deg" not in n
     e = design_lmi(goce, **d.parameters)
     assert np.allclose(e.K, d.K, rtol=1e-6, atol=1e-12)
 
@@ -36,6 +52,8 @@ def test_search_reports_its_table_and_honours_the_margin(goce):
     ({"tune_target_rho": 1.2}, "tune_target_rho"),
     ({"sampled_check": "no"}, "sampled_check"),
     ({"base": [1, 2]}, "base"),
+    ({"score": "best"}, "score"),
+    ({"score_samples": -3}, "score_samples"),
 ])
 def test_bad_search_inputs(goce, kw, field):
     with pytest.raises(InputError) as err:
