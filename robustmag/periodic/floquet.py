@@ -52,6 +52,8 @@ import numpy as np
 
 from robustmag.errors import InputError, SolverFailure
 
+from . import magnus_kernel
+
 __all__ = [
     "FloquetResult", "batched_expm", "factor_product", "floquet_exponents", "floquet_multipliers",
     "lifted_monodromy", "lifted_multipliers", "monodromy", "periodic_eigvals",
@@ -553,10 +555,12 @@ def _factors(sampler, period, steps, method, ode_tol):
         amat = sampler(((k[:, None] + c[None, :]) * h).reshape(-1))
         lead, n = amat.shape[:-3], amat.shape[-1]
         flat = amat.reshape((-1, c.size, n, n))               # (batch * steps, q, n, n)
-        out = np.empty((flat.shape[0], n, n))
-        chunk = max(1, _EXPM_CHUNK_ELEMENTS // (n * n))       # cache-sized: memory-bound work
-        for lo in range(0, flat.shape[0], chunk):
-            out[lo:lo + chunk] = _expm_stack(_magnus_omega(flat[lo:lo + chunk], h, method))
+        out = magnus_kernel.magnus_factors(flat, h, method)   # compiled; None: numpy route
+        if out is None:
+            out = np.empty((flat.shape[0], n, n))
+            chunk = max(1, _EXPM_CHUNK_ELEMENTS // (n * n))   # cache-sized: memory-bound work
+            for lo in range(0, flat.shape[0], chunk):
+                out[lo:lo + chunk] = _expm_stack(_magnus_omega(flat[lo:lo + chunk], h, method))
         return out.reshape(lead + (steps, n, n))
     if method == "rk4":
         amat = sampler(np.arange(2 * steps + 1, dtype=float) * (0.5 * h))
@@ -636,7 +640,10 @@ def transition_factors(a, period, steps=64, method="magnus4", *, vectorized=None
     Notes
     -----
     Magnus and RK4 need O(1) calls of a vectorised ``a``: one call with all ``q·N`` nodes
-    (``q`` = 2, 3 or 2N+1 grid points for RK4) and one batched :func:`batched_expm`.
+    (``q`` = 2, 3 or 2N+1 grid points for RK4) and one batched :func:`batched_expm`. The Magnus
+    factors are formed by a compiled loop when numba is installed
+    (:mod:`robustmag.periodic.magnus_kernel`; ``ROBUSTMAG_MAGNUS_ENGINE=numpy`` forces the
+    numpy route, equal to rounding).
     """
     period = _check_period(period)
     steps = _check_int(steps, "steps")
