@@ -1,4 +1,5 @@
-"""LQR against LMI designs for GOCE with the residual dipole, certified on the true periodic loop.
+"""Constant, averaged and periodic GOCE designs, scored on the worst case over the inertia box
+against the LP bound of what any controller can do.
 
     python studies/lqr_vs_lmi.py [-o reports/lqr_vs_lmi] [--quick]
 """
@@ -9,4 +10,4 @@ from robustmag.studies import script_main
 from robustmag.studies.lqr_vs_lmi import run
 
 if __name__ == "__main__":
-    sys.exit(script_main(run, __doc__, "reports/lqr_vs_lmi", "small settings (16 samples, 4 orbits)"))
+    sys.exit(script_main(run, __doc__, "reports/lqr_vs_lmi", "small settings (8 samples, 4 orbits)"))

@@ -42,18 +42,28 @@ def test_robustness_study_quick(tmp_path):
 def test_lqr_vs_lmi_study_quick(tmp_path):
     from robustmag.studies.lqr_vs_lmi import run
     out = run(tmp_path / "cmp", quick=True, progress=False)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cmp"]      # atomic: no temporary left
+    assert {p.name for p in (out / "figures").iterdir()} == {"worst_vs_bound.png", "gains.png",
+                                                             "multipliers.png"}
     rows = json.loads((out / "results.json").read_text())["results"]["comparison"]
     names = [r["design"] for r in rows]
-    assert any(n.startswith("LQR") for n in names) and any(n.startswith("LMI") for n in names)
-    assert "Wood-Chen (q1=13)" in names
+    for prefix in ("averaged LQR", "Wood-Chen", "constant-gain LMI", "constant gain, LMI + tuning",
+                   "periodic LQR (dipole", "periodic LQR (torque", "robust periodic LMI, pure",
+                   "LP lower bound"):
+        assert any(n.startswith(prefix) for n in names), prefix
+    bound = next(r for r in rows if r["status"] == "bound")["worst angle [deg]"]
+    assert 0.4 < bound < 0.6                                   # 0.5248 deg at 64 steps
     for r in rows:
-        if r["status"] == "ok":
-            assert r["certificate"] in ("stable", "unstable", "undecided")
-            if r["meets rho <= 0.9"]:      # meeting the goal needs a stable verdict and the margin
-                assert r["certificate"] == "stable" and r["worst rho (box)"] <= 0.9
-            if r["certificate"] != "stable":
-                assert not r["meets rho <= 0.9"]
-
+        if r["status"] != "ok":
+            continue
+        r = {k: float(v) if v in ("inf", "-inf", "nan") else v for k, v in r.items()}  # JSON strings
+        assert r["certificate"] in ("stable", "unstable", "undecided")
+        # no design beats what no controller can do (a worst angle below the bound is a bug)
+        assert r["worst angle [deg]"] >= bound
+        if r["certificate"] == "unstable":
+            assert r["worst angle [deg]"] == float("inf") or r["worst rho (box)"] > 1
+        if r["design"].startswith("robust periodic LMI"):
+            assert r["certificate"] == "stable" and r["worst rho (box)"] < 0.5
 
 def test_real_field_study_quick(tmp_path):
     # the whole study on reduced settings (2 samples, 1 epoch, 5 orbits, JSR over 4 orbits at
@@ -76,12 +86,13 @@ def test_real_field_study_quick(tmp_path):
     doc = json.loads((out / "results.json").read_text())
     res = doc["results"]
     names = [r["design"] for r in res["summary"]]
-    assert names[:3] == ["thesis LQR (q1=13)", "goce-tuned", "periodic LQR"]
-    assert names[3].startswith("robust periodic LMI") and len(names) == 4
+    assert names[:4] == ["thesis LQR (q1=13)", "goce-tuned", "periodic LQR",
+                         "periodic LQR, torque input, field-phase"]
+    assert names[4].startswith("robust periodic LMI") and len(names) == 5
     assert len(res["field_error"]) == 16                      # the orbits of one day
     assert all(0.9 < r["RMS |b| ratio"] < 1.1 for r in res["field_error"])
     mc = [r for r in res["monte_carlo"] if r.get("box runs")]
-    assert len(mc) == 8 and {r["field"] for r in mc} == {"IGRF-14", "dipole"}
+    assert len(mc) == 10 and {r["field"] for r in mc} == {"IGRF-14", "dipole"}
     assert all(r["box runs"] == 34 and 0 <= r["tumbled"] <= 34 for r in mc)
     floor = res["performance_bound"]["max_angle_deg"]
     assert 0 < floor < 1 and res["monte_carlo"][-1]["worst roll [deg]"] == floor
@@ -90,7 +101,8 @@ def test_real_field_study_quick(tmp_path):
         assert r["JSR lower"] <= r["JSR upper"] * (1 + 1e-9)
     inp = doc["provenance"]["inputs"]
     assert inp["quick"] and inp["monte_carlo"]["seed"] == 0 and inp["monte_carlo"]["epochs"] == 1
-    assert inp["designs"][names[3]]["objective"] == "hinf"
+    assert inp["designs"][names[4]]["objective"] == "hinf"
+    assert inp["designs"][names[3]]["schedule"] == "field"
 
 
 @pytest.mark.parametrize("kw, field", [({"orbits": 3.0}, "orbits"), ({"days": 0.01}, "days"),

@@ -559,3 +559,78 @@ def plot_orbit_amplitudes(curves: Mapping[str, Mapping[str, object]], path, *,
     if title:
         fig.suptitle(title)
     return _save(fig, path)
+
+
+def plot_worst_vs_bound(rows: Sequence[Mapping], bound_deg: float, path, *,
+                        key: str = "worst over the box [deg]", label_key: str = "design",
+                        title: str | None = None) -> Path:
+    """Worst roll/pitch/yaw amplitude of each design (grouped bars, log axis) against a bound.
+
+    Parameters
+    ----------
+    rows : sequence of mapping
+        One row per design with ``label_key`` and ``key`` (3 angles [deg]; +inf for a design
+        unstable somewhere in the box, drawn as a hatched "∞" bar).
+    bound_deg : float
+        The LP lower bound [deg] (``rm.performance_bound(mission).max_angle_deg``): a dashed line.
+    """
+    if not rows:
+        raise InputError("rows: expected at least one design row", "rows")
+    if not (np.isfinite(bound_deg) and bound_deg > 0):
+        raise InputError(f"bound_deg: expected a positive number, got {bound_deg!r}", "bound_deg")
+    vals = np.array([np.asarray(r[key], dtype=float).reshape(3) for r in rows])
+    labels = [str(r.get(label_key, f"design {k + 1}")) for k, r in enumerate(rows)]
+    fig = _new_figure(max(7.0, 0.9 * len(rows) + 3.0), 4.8)
+    ax = fig.subplots()
+    x = np.arange(len(rows))
+    w = 0.8 / 3
+    special = []
+    for j, axis in enumerate(AXES):
+        xj = x + (j - 1) * w
+        h = np.where(np.isfinite(vals[:, j]), vals[:, j], np.nan)
+        ax.bar(xj, h, width=w, label=axis)
+        special += [(xj[i], v) for i, v in enumerate(vals[:, j]) if not np.isfinite(v)]
+    ax.set_yscale("log")
+    ax.axhline(bound_deg, color="k", ls="--", lw=1.2,
+               label=f"LP bound {bound_deg:.3g} deg (any controller)")
+    ax.set_xticks(x, labels, rotation=25, ha="right", fontsize="x-small")
+    ax.set_ylabel("worst steady amplitude over the box [deg]")
+    ax.grid(True, axis="y", alpha=0.3, which="both")
+    _mark_non_finite(ax, special, w, log=True)
+    ax.legend(fontsize="small")
+    if title:
+        ax.set_title(title)
+    return _save(fig, path)
+
+
+def plot_gains_over_orbit(gains: Mapping[str, object], path, *, title: str | None = None) -> Path:
+    """Periodic gains against the orbit phase: the 2-norm of each row of ``K_k``.
+
+    Parameters
+    ----------
+    gains : mapping name -> array_like (N, 3, 6)
+        Phase gains of each design (piecewise constant over N equal phases: drawn as steps).
+        Rows are normalised by the design's largest row norm, so designs of different units
+        (torque or dipole gains) share one axis per channel.
+    """
+    if not isinstance(gains, Mapping) or not gains:
+        raise InputError("gains: expected a non-empty mapping name -> (N, 3, 6) gains", "gains")
+    fig = _new_figure(8.0, 7.0)
+    panels = fig.subplots(3, 1, sharex=True)
+    for name, K in gains.items():
+        K = np.asarray(K, dtype=float)
+        if K.ndim != 3 or K.shape[1:] != (3, 6):
+            raise InputError(f"gains[{name!r}]: expected shape (N, 3, 6), got {K.shape}", "gains")
+        norms = np.linalg.norm(K, axis=2)                         # (N, 3)
+        scale = float(np.max(norms)) or 1.0
+        phase = np.arange(K.shape[0] + 1) / K.shape[0]
+        for i, ax in enumerate(panels):
+            ax.stairs(norms[:, i] / scale, phase, label=str(name))
+    for i, ax in enumerate(panels):
+        ax.set_ylabel(f"|K_k row {AXES[i]}| / max")
+        ax.grid(True, alpha=0.3)
+    panels[-1].set_xlabel("orbit phase (fraction of the orbit from the gain's phase origin)")
+    panels[0].legend(fontsize="x-small")
+    if title:
+        fig.suptitle(title)
+    return _save(fig, path)

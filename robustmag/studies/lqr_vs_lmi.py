@@ -1,74 +1,120 @@
-"""LQR against LMI for GOCE with the residual dipole (results: docs/results/lqr_vs_lmi.md).
+"""Constant, averaged and periodic designs against the best any controller can do
+(results: docs/results/lqr_vs_lmi.md).
 
-Side-by-side: the averaged LQR designs of the thesis (Introzzi 2010, see docs/references.md;
-q1 = 1, 7, 13; both Gamma_bar variants, docs/averaging.md), the
-Wood-Chen baseline, LMI designs (the periodic-loop H-infinity LMI of the recorded parameters
-without its tuning, the averaged guaranteed-LQ-cost and H2 LMIs) and the certified best design
-(``design_lmi(mission)``: the recorded periodic LMI gain times the recorded ``gain_factors`` of
-the true-loop tuning that ``search_design`` ran). For each: nominal rho and worst rho over the box
-(Floquet certificate of the true continuous loop), the periodic steady-state roll/pitch/yaw
-amplitudes under the 2 A m^2 residual dipole at the nominal inertia and worst over the box
-(32 vertices + 500 samples; :func:`robustmag.simulation.linear.steady_state`), settling and peak
-dipole of the transient from the mission's x0 (linear loop), synthesis time. The certified best
-design also gets the sampled-data certificate at the mission's sample time.
+Side by side, for GOCE with the residual dipole and the products-of-inertia (holding) torque:
+the averaged LQR of the thesis (Introzzi 2010, see docs/references.md; both Gamma_bar variants,
+docs/averaging.md), the Wood-Chen baseline, a constant-gain LMI (the periodic-loop H-infinity
+LMI, untuned) and the shipped constant gain tuned on the true loop, the periodic LQR of the true
+periodic model (dipole and projected-torque input), the robust periodic LMI (pure: the LMI's gain,
+no tuning step; the shipped design file), and the LP lower bound of ``performance_bound``: no
+controller within the magnetorquer limits keeps the largest angle below it at every vertex.
+
+Every design is scored on the **worst case over the inertia box**: Floquet certificate of the
+true continuous loop (nominal, centre, 32 vertices, samples, search) and of the sampled-data
+loop at the mission's sample time (nominal, vertices, samples), periodic steady-state amplitudes
+(:func:`robustmag.simulation.linear.steady_state`) at the nominal inertia and worst over the 32
+vertices and the samples, the peak dipole of that steady state and of the transient from the
+mission's x0 (linear loop), and how far its worst amplitude lies above the LP bound.
 """
 
 from __future__ import annotations
 
-import math
 import time
 from pathlib import Path
 
 import numpy as np
 
 from ..certify.robust import certify
+from ..design.bound import performance_bound
 from ..design.files import designs_for
 from ..design.lqr import design_lqr, design_wood_chen
+from ..design.periodic_lqr import design_periodic_lqr
 from ..errors import SolverFailure, VerificationError
 from ..mission import load_mission
 from ..simulation.linear import simulate_linear, steady_state
 
-BEST = "Certified best: LMI + true-loop tuning (shipped design file)"
-"""Row name of the mission's shipped tuned design (``rm.load_design("goce-tuned")`` for GOCE)."""
-
-LMI_VARIANTS = {
-    "LMI periodic H-inf (mission parameters, untuned)": {},
-    "LMI averaged guaranteed LQ cost": {"objective": "lq"},
-    "LMI averaged H2": {"objective": "h2"},
-}
+QUICK = {"samples": 8, "orbits": 4.0, "periodic_lqr_phases": 24, "bound_steps": 32}
 
 
 def _designs(mission, quick):
-    from ..design.lmi import design_lmi
+    """``{row name: (make, how)}`` in table order."""
+    from ..design.lmi import design_lmi     # cvxpy: imported when the study runs
 
     out = {}
-    for v in ("thesis", "corrected"):
-        for q1 in ((13.0,) if quick else (1.0, 7.0, 13.0)):
-            out[f"LQR q1={q1:g} ({v})"] = lambda v=v, q1=q1: design_lqr(mission, q=(q1, 1, 1), gamma_bar=v)
-    out["Wood-Chen (q1=13)"] = lambda: design_wood_chen(mission, q=(13, 1, 1))
-    variants = {k: v for k, v in LMI_VARIANTS.items() if not quick or "averaged" not in k}
-    for name, kw in variants.items():
-        out[name] = lambda kw=kw: design_lmi(mission, **kw)
-    tuned = {n: d for n, d in designs_for(mission.name).items() if d.kind.endswith("+tuned")}
-    if tuned:
-        name, d = sorted(tuned.items())[0]
-        out[BEST] = lambda d=d: d
+    lqr = [("corrected", 13.0)] if quick else [("thesis", 13.0), ("corrected", 1.0),
+                                                ("corrected", 13.0)]
+    for v, q1 in lqr:
+        out[f"averaged LQR q1={q1:g} ({v} Γ̄)"] = (
+            lambda v=v, q1=q1: design_lqr(mission, q=(q1, 1, 1), gamma_bar=v),
+            f"rm.design_lqr(m, q=({q1:g}, 1, 1), gamma_bar={v!r})")
+    out["Wood-Chen (q1=13)"] = (lambda: design_wood_chen(mission, q=(13, 1, 1)),
+                                "rm.design_wood_chen(m, q=(13, 1, 1))")
+    out["constant-gain LMI (periodic-loop H∞, untuned)"] = (lambda: design_lmi(mission),
+                                                           "rm.design_lmi(m)")
+    shipped = designs_for(mission.name)
+    for name, d in sorted(shipped.items()):
+        if d.kind.endswith("+tuned"):
+            out[f"constant gain, LMI + tuning ({name})"] = (lambda d=d: d, f"rm.load_design({name!r})")
+    ph = QUICK["periodic_lqr_phases"] if quick else 96
+    out[f"periodic LQR (dipole input, {ph} phases)"] = (
+        lambda: design_periodic_lqr(mission, phases=ph), f"rm.design_periodic_lqr(m, phases={ph})")
+    out[f"periodic LQR (torque input, {ph} phases)"] = (
+        lambda: design_periodic_lqr(mission, phases=ph, gain_input="torque"),
+        f"rm.design_periodic_lqr(m, phases={ph}, gain_input='torque')")
+    for name, d in sorted(shipped.items()):
+        if d.kind == "lmi" and d.periodic:
+            out[f"robust periodic LMI, pure ({name})"] = (lambda d=d: d, f"rm.load_design({name!r})")
     return out
+
+
+def _score(mission, d, *, samples, seed, orbits, progress, sampled):
+    box = mission.spacecraft.inertia_box
+    dist = mission.spacecraft.residual_dipole_Am2
+    c = certify(mission, d, samples=samples, seed=seed, progress=progress)
+    row = {"nominal rho": c.nominal_rho, "worst rho (box)": c.worst_rho, "certificate": c.verdict}
+    if sampled:
+        ts = mission.controller.sample_time_s
+        cs = certify(mission, d, samples=samples, seed=seed, search=False, sample_time_s=ts,
+                     progress=progress)
+        row.update({"sampled worst rho": cs.worst_rho, "sampled certificate": cs.verdict})
+    ss = steady_state(mission, d, residual_dipole_Am2=dist)
+    J_box = np.concatenate([box.vertices(), box.sample(samples, seed=seed)])
+    ssb = steady_state(mission, d, residual_dipole_Am2=dist, inertia=J_box, steps_per_orbit=500)
+    amp = np.where(np.asarray(ssb.stable)[:, None], ssb.amplitude_deg, np.inf)
+    worst = np.max(amp, axis=0)
+    sim = simulate_linear(mission, d, orbits=orbits, residual_dipole_Am2=dist)
+    row.update({
+        "nominal [deg]": np.asarray(ss.amplitude_deg).tolist() if bool(ss.stable) else [np.inf] * 3,
+        "worst over the box [deg]": worst.tolist(),
+        "worst angle [deg]": float(np.max(worst)),
+        "steady peak dipole, box [A m^2]": float(np.max(np.where(
+            np.asarray(ssb.stable)[:, None], ssb.peak_dipole_Am2, np.inf))),
+        "transient peak dipole [A m^2]": float(np.max(sim.peak_dipole_Am2)),
+        "settling [orbits]": float(sim.settling_orbits),
+    })
+    if not c.nominal_rho < 1:            # the transient grows: no settling, no peak to speak of
+        row["settling [orbits]"] = row["transient peak dipole [A m^2]"] = np.inf
+    return row
 
 
 def compute(mission="goce", *, samples: int = 500, orbits: float = 10.0, seed: int = 0,
             quick: bool = False, progress: bool = False) -> dict:
-    """Design, certify and simulate every design; return the table rows and the designs."""
+    """Design, certify and score every design; return the table rows, the designs and the bound.
+
+    ``quick``: reduced settings (a smoke test of the path, not a result): QUICK samples and
+    orbits, the periodic LQR at fewer phases, the bound on a coarser grid, no sampled-data
+    certificates, fewer LQR variants.
+    """
     mission = load_mission(mission)
     if quick:
-        samples, orbits = min(samples, 16), min(orbits, 4.0)
-    dist = mission.spacecraft.residual_dipole_Am2
-    m_lim = float(np.min(mission.magnetorquers.m_max_Am2))
-    box = mission.spacecraft.inertia_box
-    sampled = not quick
-    sampled_cert = None
-    rows, designs = [], {}
-    for name, make in _designs(mission, quick).items():
+        samples, orbits = min(samples, QUICK["samples"]), min(orbits, QUICK["orbits"])
+    t0 = time.perf_counter()
+    bound = performance_bound(mission, **({"steps": QUICK["bound_steps"]} if quick else {}))
+    t_bound = time.perf_counter() - t0
+    floor = float(bound.max_angle_deg)
+    rows, designs, how = [], {}, {}
+    for name, (make, call) in _designs(mission, quick).items():
+        how[name] = call
         t0 = time.perf_counter()
         try:
             d = make()
@@ -77,97 +123,109 @@ def compute(mission="goce", *, samples: int = 500, orbits: float = 10.0, seed: i
             continue
         t_syn = d.info.get("synthesis_time_s", time.perf_counter() - t0)
         designs[name] = d
-        c = certify(mission, d, samples=samples, seed=seed, progress=progress)
-        sim = simulate_linear(mission, d, orbits=orbits, residual_dipole_Am2=dist)
-        ss = steady_state(mission, d, residual_dipole_Am2=dist)
-        J_box = np.concatenate([box.vertices(), box.sample(samples, seed=seed)])
-        ssb = steady_state(mission, d, residual_dipole_Am2=dist, inertia=J_box, steps_per_orbit=500)
-        worst = np.max(ssb.amplitude_deg, axis=0)
-        a = ss.amplitude_deg
-        row = {
-            "design": name, "status": "ok", "nominal rho": c.nominal_rho, "worst rho (box)": c.worst_rho,
-            "certificate": c.verdict, "meets rho <= 0.9": c.meets(0.9),
-            "roll [deg]": a[0], "pitch [deg]": a[1], "yaw [deg]": a[2],
-            "worst roll [deg]": worst[0], "worst pitch [deg]": worst[1], "worst yaw [deg]": worst[2],
-            "settling [orbits]": float(sim.settling_orbits),
-            "peak dipole [A m^2]": float(np.max(sim.peak_dipole_Am2)),
-            "within dipole limit": bool(np.max(sim.peak_dipole_Am2) <= m_lim),
-            "synthesis [s]": t_syn,
-        }
-        if name == BEST and sampled:
-            ts = mission.controller.sample_time_s
-            cs = certify(mission, d, samples=0, search=False, sample_time_s=ts, progress=progress)
-            row["sampled rho (Ts, vertices)"] = cs.worst_rho
-            row["sampled certificate"] = cs.verdict
-            sampled_cert = {"sample_time_s": ts, "verdict": cs.verdict, "nominal_rho": cs.nominal_rho,
-                            "worst_rho": cs.worst_rho, "worst_error": cs.worst_error,
-                            "worst_source": cs.worst_source}
+        row = {"design": name, "status": "ok", "phases": d.phases, "gain input": d.gain_input}
+        row.update(_score(mission, d, samples=samples, seed=seed, orbits=orbits,
+                          progress=progress, sampled=not quick))
+        row["above the LP bound [deg]"] = row["worst angle [deg]"] - floor
+        row["synthesis [s]"] = float(t_syn)
         rows.append(row)
-    return {"rows": rows, "designs": designs, "sampled_certificate": sampled_cert,
-            "inputs": {"mission": mission.name, "mission_digest": mission.digest(), "samples": samples,
-                       "orbits": orbits, "seed": seed, "residual_dipole_Am2": dist.tolist(), "quick": quick}}
+    rows.append({"design": "LP lower bound (any controller, dipole <= the magnetorquer limits)",
+                 "status": "bound", "worst angle [deg]": floor,
+                 "binding": f"{bound.per_vertex[bound.worst_index].binding_axis} at "
+                            f"{bound.per_vertex[bound.worst_index].label}",
+                 "synthesis [s]": t_bound})
+    return {"rows": rows, "designs": designs, "how": how, "bound_deg": floor,
+            "bound": bound.to_dict(),
+            "inputs": {"mission": mission.name, "mission_digest": mission.digest(),
+                       "samples": samples, "orbits": orbits, "seed": seed, "quick": quick,
+                       "residual_dipole_Am2": mission.spacecraft.residual_dipole_Am2.tolist(),
+                       "sample_time_s": mission.controller.sample_time_s}}
 
 
-def run(out_dir="reports/lqr_vs_lmi", *, quick: bool = False, samples: int = 500, orbits: float = 10.0,
-        seed: int = 0, progress: bool = True) -> Path:
-    """Run the comparison and write its report folder; return the folder."""
+def run(out_dir="reports/lqr_vs_lmi", *, quick: bool = False, samples: int = 500,
+        orbits: float = 10.0, seed: int = 0, progress: bool = True) -> Path:
+    """Run the comparison and write its report folder (atomically); return the folder."""
+    from ..model.loop import PeriodicLoop
     from ..report import plotting
-    from ..report.render import Report
+    from ..report.render import Report, write_report_folder
 
     mission = load_mission("goce")
-    out_dir = Path(out_dir)
-    fig = out_dir / "figures"
-    fig.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     res = compute(mission, samples=samples, orbits=orbits, seed=seed, quick=quick, progress=progress)
-    inp = res["inputs"]
-    rep = Report("GOCE: averaged LQR, Wood-Chen and robust LMI designs, certified on the true loop")
-    rep.provenance(mission=mission, inputs=inp, seeds={"inertia_samples": seed})
-    rep.section("What this is", (
-        "Every design is applied through the weighted projection and certified on the true periodic "
-        f"loop (Floquet multipliers at the design inertia, 32 vertices, {inp['samples']} samples and a "
-        "worst-case search). Amplitudes: the periodic steady state of the linear loop under the "
-        "2 A m^2 residual dipole (solved directly from the one-orbit map), at the nominal inertia "
-        f"and worst over the 32 vertices and {inp['samples']} random inertias; settling and peak "
-        f"dipole: the transient from the mission's x0 over {inp['orbits']:g} orbits. "
-        "Goal of the certified best design: worst rho <= 0.9 over the box, nominal steady roll "
-        "<= 0.5 deg and yaw <= 0.25 deg, peak dipole within 400 A m^2."))
-    rep.table(res["rows"], key="comparison", digits=3)
-    best = next((d for n, d in res["designs"].items() if n == BEST), None)
-    if best is not None:
-        sc = res["sampled_certificate"]
-        rep.section("The certified best design", (
-            "The shipped design file (`rm.load_design(\"goce-tuned\")` for GOCE): the periodic "
-            "H-infinity LMI gain of the mission's parameters, times the elementwise gain factors "
-            "that `rm.search_design` found by tuning the gain on the true loop (`rm.tune_gain`); "
-            "the file records this provenance. The LMI guarantees hold for the untuned gain "
-            "only; the tuned gain's guarantee is its Floquet certificate in the table"
-            + (f", and the sampled-data certificate at Ts = {sc['sample_time_s']:g} s over the "
-               f"nominal inertia and the vertices: {sc['verdict']}, worst rho {sc['worst_rho']:.4f} "
-               f"(error {sc['worst_error']:.1e})." if sc else ".")))
-    ok = [r for r in res["rows"] if r.get("status") == "ok"]
-    nominal_rho = {r["design"]: r["nominal rho"] for r in ok}
-    stable_rows = [r for r in ok if r["nominal rho"] < 1]
-    if stable_rows:
-        rep.figure(plotting.plot_comparison(stable_rows, ["worst rho (box)", "roll [deg]", "yaw [deg]", "worst roll [deg]"],
-                                            fig / "comparison.png", label_key="design",
-                                            title="LQR vs LMI (residual dipole)"),
-                   "Worst rho over the box and steady amplitudes (designs stable at the nominal "
-                   "inertia)")
-        runs = {name: simulate_linear(mission, d, orbits=inp["orbits"], residual_dipole_Am2=mission.spacecraft.residual_dipole_Am2)
-                for name, d in res["designs"].items()
-                if ("13" in name or "LMI" in name) and nominal_rho.get(name, math.inf) < 1}
-        rep.figure(plotting.plot_attitude(runs, fig / "attitude.png", title="nominal inertia, residual dipole"),
-                   "Attitude of the q1 = 13 LQR designs and the LMI designs that are stable at the "
-                   "nominal inertia (the others diverge)")
-    rep.proven_vs_sampled(
-        ["each LMI solution: its LMIs re-verified in numpy at its design inertias (averaged LMIs: "
-         "affine in J, so on the convex hull of the design vertices; periodic LMI: at the nominal "
-         "inertia and the sampled phases) -- for the LMI gain, not for a tuned gain",
-         "the Floquet multipliers of every evaluated true loop, to their error estimates"],
-        ["stability of the true periodic loop over the box (vertices, samples, search)",
-         "the steady-state amplitudes over the box (vertices and random samples)"])
-    rep.add_results(elapsed_s=time.perf_counter() - t0,
-                    designs={k: d.to_dict() for k, d in res["designs"].items()})
-    rep.write(out_dir)
-    return out_dir
+    inp, floor = res["inputs"], res["bound_deg"]
+    table = []
+    for r in res["rows"]:
+        t = {k: v for k, v in r.items() if k not in ("nominal [deg]", "worst over the box [deg]")}
+        for key, label in (("nominal [deg]", "nominal"), ("worst over the box [deg]", "worst")):
+            if key in r:
+                for ax, v in zip(("roll", "pitch", "yaw"), r[key]):
+                    t[f"{label} {ax} [deg]"] = v
+        table.append(t)
+
+    def build(tmp):
+        fig = Path(tmp) / "figures"
+        fig.mkdir(parents=True, exist_ok=True)
+        rep = Report("GOCE: constant, averaged and periodic designs against the best any "
+                     "controller can do")
+        rep.provenance(mission=mission, inputs=inp, seeds={"inertia_samples": seed})
+        rep.section("What this is", (
+            "Every design is scored on the worst case over the inertia box. Certificates: Floquet "
+            "multipliers of the true continuous loop at the design inertia, the box centre, the 32 "
+            f"vertices, {inp['samples']} samples and a worst-case search"
+            + ("" if quick else f"; and of the sampled-data loop (dipole held for Ts = "
+               f"{inp['sample_time_s']:g} s, lifted over one orbit) at the nominal inertia, the "
+               "vertices and the samples") + ". Amplitudes: the periodic steady state of the "
+            "linear loop under the 2 A m^2 residual dipole and the holding torque of the products "
+            f"of inertia, at the nominal inertia and worst over the 32 vertices and "
+            f"{inp['samples']} samples (an unstable inertia counts as infinite). Transient: the "
+            f"linear loop from the mission's x0 over {inp['orbits']:g} orbits. The LP bound: no "
+            f"controller within the magnetorquer limits keeps the largest angle below "
+            f"{floor:.3f} deg at every vertex (docs/bound.md); 'above the LP bound' is how much "
+            "worse than any controller could be each design's worst angle is. All in the "
+            "package's periodic dipole field; for the real field see the real-field study."))
+        first = ["design", "status", "phases", "gain input", "nominal rho", "worst rho (box)",
+                 "certificate", "sampled worst rho", "sampled certificate"]
+        first += [f"{w} {a} [deg]" for w in ("nominal", "worst") for a in ("roll", "pitch", "yaw")]
+        first += ["worst angle [deg]", "above the LP bound [deg]"]
+        present = [c for c in first if any(c in t for t in table)]
+        rest = [c for t in table for c in t if c not in present]
+        rep.table(table, key="comparison", digits=3,
+                  columns=present + list(dict.fromkeys(rest)))
+        rep.section("How each design is made",
+                    "\n".join(f"- {n}: `{c}`" for n, c in res["how"].items()))
+        ok = [r for r in res["rows"] if r.get("status") == "ok"]
+        if ok:
+            rep.figure(plotting.plot_worst_vs_bound(ok, floor, fig / "worst_vs_bound.png",
+                                                    title="worst steady amplitude over the box"),
+                       "Worst steady amplitude over the box (roll, pitch, yaw) of each design "
+                       "against the LP bound (dashed): no controller does better at every vertex")
+        periodic = {n: d.gains for n, d in res["designs"].items() if d.periodic}
+        if periodic:
+            rep.figure(plotting.plot_gains_over_orbit(periodic, fig / "gains.png"),
+                       "The periodic gains over the orbit: the norm of each row of K_k (the "
+                       "roll, pitch and yaw channel of the command) against the orbit phase")
+        mu = {}
+        for n, d in res["designs"].items():
+            info = PeriodicLoop(mission, d).multipliers()
+            if np.isfinite(info.spectral_radius) and info.spectral_radius < 1:
+                mu[n] = info.multipliers
+        if mu:
+            rep.figure(plotting.plot_multipliers(mu, fig / "multipliers.png",
+                                                 title="nominal Floquet multipliers"),
+                       "Floquet multipliers of the true continuous loop at the nominal inertia, "
+                       "designs stable there")
+        rep.proven_vs_sampled(
+            ["each LMI solution: its LMIs re-verified in numpy at its design points (for the "
+             "LMI's own gain, not for a tuned one)",
+             "the Floquet multipliers of every evaluated true loop (continuous and sampled-data), "
+             "to their error estimates",
+             "the LP bound: a floor under the steady largest angle of every controller at the "
+             "inertia where it binds"],
+            ["stability of the true periodic loop over the box (vertices, samples, search)",
+             "the worst steady amplitudes over the box (vertices and random samples)"])
+        rep.add_results(elapsed_s=time.perf_counter() - t0, bound=res["bound"],
+                        designs={k: d.to_dict() for k, d in res["designs"].items()})
+        return rep
+
+    write_report_folder(Path(out_dir), build)
+    return Path(out_dir)

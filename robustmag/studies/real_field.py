@@ -2,8 +2,9 @@
 
 Every design, certificate and result of the package so far uses the periodic dipole model
 (2.14) of the thesis (Introzzi 2010, see docs/references.md); docs/field.md describes the real
-field. For four GOCE designs -- the thesis's averaged LQR (q1 = 13), the shipped tuned design
-``goce-tuned``, the periodic LQR and the robust periodic LMI -- this study reports
+field. For five GOCE designs -- the thesis's averaged LQR (q1 = 13), the shipped tuned design
+``goce-tuned``, the periodic LQR (dipole input; and torque input scheduled on the measured field
+phase) and the robust periodic LMI -- this study reports
 
 * the error of the package's dipole against IGRF-14, orbit by orbit over one day (RMS
   magnitude ratio, direction error) and the periodic dipoles fitted to each orbit
@@ -53,7 +54,7 @@ SKIP_ORBITS = 3
 FIELD_SAMPLES = 360
 #: The reduced settings of ``quick=True`` (a smoke test, not a result).
 QUICK = {"samples": 2, "epochs": 1, "orbits": 5.0, "jsr_days": 0.25, "jsr_vertices": 2,
-         "family_members": 3, "lmi_vertices": "nominal"}
+         "family_members": 3, "lmi_vertices": "nominal", "plqr_phases": 24}
 FIELDS = ("igrf", "dipole")
 FIELD_NAMES = {"igrf": "IGRF-14", "dipole": "package dipole"}
 
@@ -98,10 +99,11 @@ def field_error(mission, days: float = 1.0, samples: int = FIELD_SAMPLES) -> dic
 
 
 def designs_to_study(mission, *, quick: bool = False) -> dict:
-    """``{name: (make, settings)}``: the four designs of the study, built by ``make()``.
+    """``{name: (make, settings)}``: the five designs of the study, built by ``make()``.
 
     The thesis's LQR (``design_lqr(mission, q=(13, 1, 1))``), the shipped ``goce-tuned``, the
-    periodic LQR (``design_periodic_lqr(mission)``) and the robust periodic LMI
+    periodic LQR (``design_periodic_lqr(mission)``; and with the projected torque as input,
+    scheduled on the measured field phase) and the robust periodic LMI
     (:data:`LMI_SETTINGS`; with ``quick`` at the nominal inertia only, which is fast but not
     robust over the box).
     """
@@ -110,13 +112,19 @@ def designs_to_study(mission, *, quick: bool = False) -> dict:
     lmi = dict(LMI_SETTINGS)
     if quick:
         lmi["vertices"] = QUICK["lmi_vertices"]
+    ph = QUICK["plqr_phases"] if quick else 96
     lmi_name = (f"robust periodic LMI ({lmi['objective']}, {lmi['phases']} phases"
                 + (", nominal only" if quick else "") + ")")
     return {
         "thesis LQR (q1=13)": (lambda: design_lqr(mission, q=(13.0, 1.0, 1.0)),
                                {"call": "design_lqr", "q": [13.0, 1.0, 1.0]}),
         "goce-tuned": (lambda: load_design("goce-tuned"), {"call": "load_design('goce-tuned')"}),
-        "periodic LQR": (lambda: design_periodic_lqr(mission), {"call": "design_periodic_lqr"}),
+        "periodic LQR": (lambda: design_periodic_lqr(mission, phases=ph),
+                         {"call": "design_periodic_lqr", "phases": ph}),
+        "periodic LQR, torque input, field-phase": (
+            lambda: design_periodic_lqr(mission, gain_input="torque", schedule="field", phases=ph),
+            {"call": "design_periodic_lqr", "gain_input": "torque", "schedule": "field",
+             "phases": ph}),
         lmi_name: (lambda: design_lmi(mission, **lmi), {"call": "design_lmi", **lmi}),
     }
 
