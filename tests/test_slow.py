@@ -44,10 +44,11 @@ def test_recorded_best_design_full_certificates(goce):
 
 
 def test_search_design_finds_the_recorded_design(goce):
-    # the default search (12 periodic LMI designs, tuning of the best, certificates): the result
-    # is certified and reproduces the recorded design (the Nelder-Mead path is deterministic on
-    # one machine; elsewhere rounding may move it, so the check is on the outcome)
-    d = rm.search_design(goce)
+    # the default grid (12 periodic LMI designs, tuning of the best, certificates) ranked by the
+    # nominal amplitudes, as when the recorded design was found: the result is certified and
+    # reproduces the recorded design (the Nelder-Mead path is deterministic on one machine;
+    # elsewhere rounding may move it, so the check is on the outcome)
+    d = rm.search_design(goce, score="nominal")
     assert d.info["certified"] is True
     assert d.info["certificate"]["worst_rho"] <= 0.9
     assert d.info["sampled_certificate"]["worst_rho"] <= 0.9
