@@ -50,6 +50,8 @@ _LAZY = {
     "iterate_q1": "workflows.q1", "search_design": "workflows.search",
     "evaluate_gain": "workflows.tuning", "tune_gain": "workflows.tuning",
     "joint_spectral_radius": "workflows.real_field", "RealFieldJSR": "workflows.real_field",
+    "prove": "workflows.prove", "check_proof": "workflows.prove", "Proof": "certify.proof",
+    "prove_periodic_family": "certify.proof",
 }
 
 __all__ = sorted([*_LAZY, "Certificate", "certify", "InfeasibleDesign", "InputError", "MissionError", "RobustmagError",

@@ -46,6 +46,21 @@ def jsonable(obj: Any, *, nonfinite: str = "null") -> Any:
     return obj
 
 
+def read_json_file(path: str | Path, what: str, field: str) -> Any:
+    """The JSON document of the file ``path``; InputError naming ``what`` (e.g. "design file")
+    and ``field`` if it does not exist or is not valid JSON."""
+    import json
+
+    from .errors import InputError
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(f"{what} {str(p)!r} does not exist", field)
+    try:
+        return json.loads(p.read_text())
+    except json.JSONDecodeError as exc:
+        raise InputError(f"{what} {p}: invalid JSON ({exc})", field) from None
+
+
 def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
     """Write ``data`` to ``path`` atomically: a reader sees the old file or the new one, never half.
 

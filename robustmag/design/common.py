@@ -174,14 +174,8 @@ class Design:
     @classmethod
     def load(cls, path: str | Path) -> "Design":
         """Read a design JSON file written by :meth:`save`."""
-        p = Path(path)
-        if not p.is_file():
-            raise InputError(f"design file {str(p)!r} does not exist", "design")
-        try:
-            data = json.loads(p.read_text())
-        except json.JSONDecodeError as exc:
-            raise InputError(f"design file {p}: invalid JSON ({exc})", "design") from None
-        return cls.from_dict(data)
+        from ..serialize import read_json_file
+        return cls.from_dict(read_json_file(path, "design file", "design"))
 
 
 from ..serialize import jsonable  # noqa: E402
