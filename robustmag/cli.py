@@ -36,7 +36,7 @@ import warnings
 from pathlib import Path
 
 from .cli_checks import (GAMMA_BAR_CHOICES, _averaged_poles_w0, _finite_float,  # noqa: F401
-                         _key_value, _mission_row, _nonneg_float, _nonneg_int, _paths_dict,
+                         _key_value, _mission_row, _nonneg_float, _nonneg_int, _out, _paths_dict,
                          _positive_float, _positive_int, _q_from_args, _report_message)
 
 PROG = "robustmag"
@@ -85,16 +85,6 @@ class _Parser(argparse.ArgumentParser):
 
 
 # --------------------------------------------------------------------------- helpers
-
-def _out(args, human: str = "", data=None):
-    """Print a human message, or the JSON document when ``--json`` was given."""
-    if getattr(args, "json", False):
-        if data is not None:
-            from .report.render import dumps
-            print(dumps(data, indent=2))
-    elif human:
-        print(human)
-
 
 def _warn(message: str):
     print(f"{PROG}: warning: {message}", file=sys.stderr)
@@ -275,6 +265,9 @@ def cmd_certify(args) -> int:
                                sample_time_s=args.sample_time, progress=sys.stderr.isatty())
         except _NumericalFailure as exc:
             failure = exc
+        if failure is None and args.prove:
+            from .workflows.prove import prove
+            kw["proof"] = prove(mission, design, sample_time_s=args.sample_time, progress=False)
         bar.step("report")
         if failure is None:
             paths = write_report_folder(folder, lambda tmp: builders.certificate_report(
@@ -296,7 +289,8 @@ def cmd_certify(args) -> int:
                      "unstable or too ill-conditioned to evaluate; nothing is certified")
     _out(args, "".join(f"note: {t}\n" for t in notes)
          + f"certificate: {verdict} for the {builders.loop_description(cert)} (nominal rho = "
-           f"{cert.nominal_rho:.6g}, {worst} = {cert.worst_rho:.6g})\n" + _report_message(paths),
+           f"{cert.nominal_rho:.6g}, {worst} = {cert.worst_rho:.6g})\n"
+         + builders.proof_line(kw.get("proof")) + _report_message(paths),
          {"verdict": verdict, "stable": verdict == "stable", "loop": cert.loop,
           "nominal_rho": cert.nominal_rho, "worst_rho": cert.worst_rho, "worst_rho_label": worst,
           "worst_inertia_kgm2": cert.worst_inertia, "notes": notes,
@@ -572,6 +566,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="certify the sampled-data loop with this sample time [s] (zero-order hold "
                          "of the dipole) instead of the continuous loop; N = round(T/TS) samples "
                          "per orbit of period T (the effective T/N is printed and reported)")
+    sp.add_argument("--prove", action="store_true",
+                    help="also prove the sampled-data loop (at TS, default the mission's) stable "
+                         "over the whole box (rigorous; proof.json in the report folder)")
     sp.add_argument("-o", "--output", required=True, metavar="DIR", help="report folder")
     add_json(sp)
     sp.set_defaults(func=cmd_certify)

@@ -205,3 +205,13 @@ def _report_message(paths) -> str:
 
 def _paths_dict(paths) -> dict:
     return {"markdown": str(paths.markdown), "html": str(paths.html), "json": str(paths.json)}
+
+
+def _out(args, human: str = "", data=None):
+    """Print a human message, or the JSON document when ``--json`` was given."""
+    if getattr(args, "json", False):
+        if data is not None:
+            from .report.render import dumps
+            print(dumps(data, indent=2))
+    elif human:
+        print(human)

@@ -445,3 +445,19 @@ def test_study_calls_the_study_module(capsys, tmp_path, monkeypatch):
     assert json.loads(stdout)["report"] == str(tmp_path / "st" / "report.md")
     assert (tmp_path / "st" / "report.md").read_text() == "# fake\n"
     assert sorted(x.name for x in tmp_path.iterdir()) == ["st"]   # no temporary folder left
+
+
+def test_certify_prove_writes_the_proof(capsys, tmp_path):
+    # the corrected-average LQR q1 = 1 is unstable at a box vertex: the proof refutes it (fast)
+    d = tmp_path / "q1.json"
+    assert main(["design", "lqr", "goce", "--q1", "1", "-o", str(d)]) == 0
+    capsys.readouterr()
+    out = tmp_path / "cert"
+    code, stdout, _ = cli(capsys, "certify", "goce", d, "--samples", "0", "--sample-time", "1.0",
+                          "--prove", "-o", out)
+    assert code == 1 and "proof over the box (sampled-data loop): refuted" in stdout
+    assert rm.check_proof(out / "proof.json").verdict == "refuted"
+    md = (out / "report.md").read_text()
+    assert "## Proof over the whole box" in md and "refuted" in md
+    res = json.loads((out / "results.json").read_text())["results"]
+    assert res["proof"]["verdict"] == "refuted" and res["proof"]["file"] == "proof.json"

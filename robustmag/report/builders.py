@@ -129,10 +129,24 @@ def zero_width_box_note(mission, samples: int = 0) -> str | None:
             "not a search over a box.")
 
 
+def proof_line(proof) -> str:
+    """One line on the rigorous proof over the box (empty without a proof)."""
+    if proof is None:
+        return ""
+    what = {"proven": "stable for every inertia of the box",
+            "refuted": "a rigorous counterexample in the box (unstable)",
+            "open": f"{proof.proven_fraction:.1%} of the box proven, the rest open"}
+    return (f"proof over the box (sampled-data loop): {proof.verdict} -- "
+            f"{what.get(proof.verdict, '')} ({len(proof.subboxes)} sub-boxes, "
+            f"{proof.seconds:.0f} s; proof.json)\n")
+
+
 def certificate_report(cert, mission, design, folder, *, samples: int, seed: int,
                        sample_time_s=None, design_file=None, command=None,
-                       elapsed_s: float | None = None) -> Report:
-    """Report of a Floquet certificate (figures written into ``folder``)."""
+                       elapsed_s: float | None = None, proof=None) -> Report:
+    """Report of a Floquet certificate (figures written into ``folder``); with ``proof`` (a
+    :class:`~robustmag.certify.proof.Proof` of the sampled-data loop over the box) also its
+    verdict, which decides what the report claims for the whole box, and ``proof.json``."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     figs = certificate_plots(cert, folder)
@@ -156,7 +170,25 @@ def certificate_report(cert, mission, design, folder, *, samples: int, seed: int
         rep.section("Figures")
         for path, caption in figs:
             rep.figure(path, caption)
-    rep.proven_vs_sampled(list(cert.proven), list(cert.sampled))
+    proven, sampled = list(cert.proven), list(cert.sampled)
+    if proof is not None:
+        proof.save(folder / "proof.json")
+        rep.section("Proof over the whole box", proof_line(proof).strip() + ". The proof is of "
+                    "the sampled-data loop at the mission's sample time (or the one given), in "
+                    "the package's periodic dipole field only (not the field family, not the real "
+                    "field); re-check it with `rm.check_proof('proof.json')` (no SDP is solved). "
+                    "Method: docs/proof.md.")
+        if proof.verdict == "proven":
+            proven.append("stability of the sampled-data loop for every inertia of the box "
+                          "(rigorous: periodic Lyapunov function checked in ball arithmetic over "
+                          f"{len(proof.subboxes)} sub-boxes covering the box; proof.json)")
+            sampled = [t + " (for the sampled-data loop the proof above covers the whole box)"
+                       if "box" in t else t for t in sampled]
+    rep.proven_vs_sampled(proven, sampled)
+    if proof is not None:
+        rep.add_results(proof={"verdict": proof.verdict, "proven_fraction": proof.proven_fraction,
+                               "subboxes": len(proof.subboxes), "seconds": proof.seconds,
+                               "file": "proof.json"})
     rep.add_results(verdict=verdict, nominal_rho=cert.nominal_rho, worst_rho=cert.worst_rho,
                     worst_rho_label="worst rho (nominal inertia and box centre; the box has no free "
                                     "parameters)" if note else "worst rho over the box",
