@@ -47,7 +47,7 @@ def test_lqr_vs_lmi_study_quick(tmp_path):
                                                              "multipliers.png"}
     rows = json.loads((out / "results.json").read_text())["results"]["comparison"]
     names = [r["design"] for r in rows]
-    for prefix in ("averaged LQR", "Wood-Chen", "constant-gain LMI", "constant gain, LMI + tuning",
+    for prefix in ("averaged LQR", "Wood-Chen", "constant gain, LMI + tuning",
                    "periodic LQR (dipole", "periodic LQR (torque", "robust periodic LMI, pure",
                    "LP lower bound"):
         assert any(n.startswith(prefix) for n in names), prefix

@@ -49,8 +49,9 @@ def _designs(mission, quick):
             f"rm.design_lqr(m, q=({q1:g}, 1, 1), gamma_bar={v!r})")
     out["Wood-Chen (q1=13)"] = (lambda: design_wood_chen(mission, q=(13, 1, 1)),
                                 "rm.design_wood_chen(m, q=(13, 1, 1))")
-    out["constant-gain LMI (periodic-loop H∞, untuned)"] = (lambda: design_lmi(mission),
-                                                           "rm.design_lmi(m)")
+    if not quick:                       # its synthesis is the slowest step of a quick run
+        out["constant-gain LMI (periodic-loop H∞, untuned)"] = (lambda: design_lmi(mission),
+                                                               "rm.design_lmi(m)")
     shipped = designs_for(mission.name)
     for name, d in sorted(shipped.items()):
         if d.kind.endswith("+tuned"):
@@ -103,7 +104,7 @@ def compute(mission="goce", *, samples: int = 500, orbits: float = 10.0, seed: i
 
     ``quick``: reduced settings (a smoke test of the path, not a result): QUICK samples and
     orbits, the periodic LQR at fewer phases, the bound on a coarser grid, no sampled-data
-    certificates, fewer LQR variants.
+    certificates, fewer LQR variants, no constant-gain LMI.
     """
     mission = load_mission(mission)
     if quick:

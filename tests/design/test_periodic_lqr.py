@@ -41,23 +41,24 @@ def test_bad_phases():
 @pytest.fixture(scope="module")
 def torque_design():
     return rm.design_periodic_lqr(rm.load_mission("goce"), gain_input="torque", q=(2, 1, 1),
-                                  phases=48, schedule="field")
+                                  phases=24, schedule="field")
 
 
 def test_torque_input_design(torque_design):
     """Torque input through the projection: the kernel's closed loop (input B Gamma(q, b(t)),
     phase-averaged gain) equals the PeriodicLoop's torque loop with the same gains and q."""
     d = torque_design
-    assert d.gain_input == "torque" and d.schedule == "field" and d.K.shape == (48, 3, 6)
+    assert d.gain_input == "torque" and d.schedule == "field" and d.K.shape == (24, 3, 6)
     assert np.allclose(d.q, (2, 1, 1)) and d.parameters["R_source"] == "bryson torque (R_T)"
     goce = rm.load_mission("goce")
     rho = float(rm.PeriodicLoop(goce, d).multipliers().spectral_radius)
     assert np.isclose(rho, d.info["rho_nominal"], rtol=1e-5) and rho < 1
-    # the projection removes the field-parallel part of the torque: Gamma K_k = K_k is not
-    # expected, but the realised feedback differs from the orbit-average-free dipole design
-    dip = rm.design_periodic_lqr(goce, phases=48)
-    assert not np.allclose(rm.PeriodicLoop(goce, dip).feedback(100.0),
-                           rm.PeriodicLoop(goce, d).feedback(100.0))
+    # the realised torque is perpendicular to the measured field (the projection): b' F(t) = 0
+    loop = rm.PeriodicLoop(goce, d)
+    t = np.linspace(0.0, loop.period_s, 37)
+    F, b = loop.feedback(t), loop.field(t)
+    assert np.max(np.abs(np.einsum("ti,tij->tj", b / np.linalg.norm(b, axis=1)[:, None], F))) \
+        < 1e-12 * np.abs(F).max()
 
 
 def test_periodic_lqr_bad_options():
