@@ -51,7 +51,7 @@ _LAZY = {
     "evaluate_gain": "workflows.tuning", "tune_gain": "workflows.tuning",
     "joint_spectral_radius": "workflows.real_field", "RealFieldJSR": "workflows.real_field",
     "prove": "workflows.prove", "check_proof": "workflows.prove", "Proof": "certify.proof",
-    "prove_periodic_family": "certify.proof",
+    "prove_periodic_family": "certify.proof", "ProofCheck": "certify.proof",
 }
 
 __all__ = sorted([*_LAZY, "Certificate", "certify", "InfeasibleDesign", "InputError", "MissionError", "RobustmagError",
