@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import robustmag as rm
+from _gains import modulated_gain  # tests/model/_gains.py
 from robustmag.certify import satellite
 from robustmag.model.allocation import weighted_projection
 from robustmag.model.averaging import gamma_bar_closed_form
@@ -20,9 +21,7 @@ N_PHASES = 8
 @pytest.fixture(scope="module")
 def periodic(goce, lqr):
     """An orbit-phase-scheduled gain: the LQR gain modulated by +-30 % over 8 phases."""
-    k = np.arange(N_PHASES)
-    K = lqr.K[None] * (1 + 0.3 * np.sin(2 * np.pi * k / N_PHASES))[:, None, None]
-    return rm.Design(K=K, q=lqr.q)
+    return modulated_gain(lqr, N_PHASES, 0.3)
 
 
 def test_closed_loop_matrix_is_the_formula(goce, lqr):

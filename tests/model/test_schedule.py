@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 import robustmag as rm
+from _gains import modulated_gain  # tests/model/_gains.py
 from robustmag.errors import InputError
 from robustmag.model.field import DipoleField, field_phase
 from robustmag.simulation.linear import simulate_linear
@@ -14,9 +15,7 @@ N_PHASES = 8
 @pytest.fixture(scope="module")
 def periodic(goce, lqr):
     """An orbit-phase-scheduled gain: the LQR gain modulated by +-40 % over 8 phases."""
-    k = np.arange(N_PHASES)
-    K = lqr.K[None] * (1 + 0.4 * np.sin(2 * np.pi * k / N_PHASES))[:, None, None]
-    return rm.Design(K=K, q=lqr.q)
+    return modulated_gain(lqr, N_PHASES, 0.4)
 
 
 def _field(goce, eta_deg, xi_deg=None):
