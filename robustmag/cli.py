@@ -199,7 +199,8 @@ def cmd_design(args) -> int:
         R = None if args.R is None else np.array(args.R)
         with _progress(1, "periodic Riccati") as bar:
             design = design_periodic_lqr(mission, W=W, R=R, phases=args.phases,
-                                         gain_input=args.gain_input, q=q, schedule=args.schedule)
+                                         gain_input=args.gain_input, q=q, schedule=args.schedule,
+                                         integral=tuple(args.integral or ()))
             bar.step("done")
     else:
         from .design.lmi import design_lmi
@@ -509,6 +510,8 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--schedule", choices=("orbit", "field"), default="orbit",
                    help="what selects the phase gain: the orbit phase (default) or the phase of "
                         "the measured field, atan2(b_z/2, b_x)")
+    d.add_argument("--integral", nargs="+", choices=("roll", "pitch", "yaw"), metavar="ANGLE",
+                   help="feed back the integrals of these angles (roll, pitch, yaw)")
     d.add_argument("--W", type=_nonneg_float, nargs=6, metavar="W",
                    help="diagonal state weights (default: Bryson's rule from the mission)")
     d.add_argument("--R", type=_positive_float, nargs=3, metavar="R",

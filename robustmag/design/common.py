@@ -55,6 +55,10 @@ class Design:
         ``atan2(b_z / 2, b_x)`` (:func:`~robustmag.model.field.field_phase`; equal to the orbit
         phase in the aligned dipole field, it follows the real field's drift). Constant designs
         ignore it.
+    integral : tuple of {"roll", "pitch", "yaw"}
+        Integrated angles fed back (integral action): the gain then acts on
+        ``[x; z]``, ``z_i = int angle_i dt``, and has ``6 + len(integral)`` columns (the extra
+        ones in this order). Empty: a static state feedback.
     """
 
     K: np.ndarray
@@ -68,10 +72,13 @@ class Design:
     mission: str = ""
     gain_input: str = "torque"
     schedule: str = "orbit"
+    integral: tuple = ()
 
     def __post_init__(self):
-        from ..model.loop import GAIN_INPUTS, GAIN_SCHEDULES, check_gains
-        K = check_gains(self.K, "K")
+        from ..model.loop import GAIN_INPUTS, GAIN_SCHEDULES, check_gains, check_integral
+        integral = check_integral(self.integral)
+        object.__setattr__(self, "integral", integral)
+        K = check_gains(self.K, "K", 6 + len(integral))
         K = K[0] if K.shape[0] == 1 and np.ndim(self.K) == 2 else K
         if self.kind not in DESIGN_KINDS:
             raise InputError(f"kind: expected one of {DESIGN_KINDS}, got {self.kind!r}", "kind")
@@ -95,7 +102,8 @@ class Design:
 
     @property
     def gains(self) -> np.ndarray:
-        """The gain as N phase gains (N, 3, 6); N = 1 for a constant design."""
+        """The gain as N phase gains (N, 3, nx); N = 1 for a constant design (nx = 6 plus the
+        integrated angles)."""
         return self.K if self.K.ndim == 3 else self.K[None]
 
     @property
@@ -110,6 +118,7 @@ class Design:
     def __repr__(self) -> str:
         shape = "x".join(str(v) for v in self.K.shape)
         sch = f", schedule={self.schedule!r}" if self.periodic else ""
+        sch += f", integral={self.integral!r}" if self.integral else ""
         return (f"Design({self.label!r}, K {shape}, q={self.q.tolist()}, gain_input="
                 f"{self.gain_input!r}{sch}, mission={self.mission!r})")
 
@@ -139,7 +148,8 @@ class Design:
         p = f", {self.phases} phases" if self.periodic else ""
         g = ", dipole gain" if self.gain_input == "dipole" else ""
         f = ", field-phase" if self.periodic and self.schedule == "field" else ""
-        return f"{self.kind} (q1={q1:g}{v}{p}{f}{g})"
+        i = ", integral " + "/".join(self.integral) if self.integral else ""
+        return f"{self.kind} (q1={q1:g}{v}{p}{f}{g}{i})"
 
     def to_dict(self) -> dict:
         """JSON-serialisable form (read back by :meth:`from_dict`)."""
@@ -148,7 +158,8 @@ class Design:
         return {"kind": self.kind, "K": arr(self.K), "q": arr(self.q), "gamma_bar": arr(self.gamma_bar),
                 "gamma_bar_variant": self.gamma_bar_variant, "inertia_kgm2": arr(self.inertia_kgm2),
                 "parameters": _jsonable(self.parameters), "info": _jsonable(self.info),
-                "mission": self.mission, "gain_input": self.gain_input, "schedule": self.schedule}
+                "mission": self.mission, "gain_input": self.gain_input, "schedule": self.schedule,
+                "integral": list(self.integral)}
 
     @classmethod
     def from_dict(cls, data: dict) -> "Design":
@@ -157,7 +168,7 @@ class Design:
             raise InputError("design: expected a JSON object with at least 'K' (3x6) and 'q' (3)",
                              "design")
         keys = {"kind", "K", "q", "gamma_bar", "gamma_bar_variant", "inertia_kgm2", "parameters",
-                "info", "mission", "gain_input", "schedule", "provenance"}
+                "info", "mission", "gain_input", "schedule", "integral", "provenance"}
         unknown = set(data) - keys
         if unknown:
             raise InputError(f"design: unknown field(s) {sorted(unknown)}", "design")

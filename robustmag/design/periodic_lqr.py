@@ -23,7 +23,7 @@ from .. import validate
 from ..mission import check_inertia, load_mission
 from ..errors import InputError
 from ..model.allocation import weighted_projection
-from ..model.loop import GAIN_INPUTS, GAIN_SCHEDULES, PeriodicLoop, skew
+from ..model.loop import GAIN_INPUTS, GAIN_SCHEDULES, PeriodicLoop, check_integral, skew
 from ..periodic.riccati import periodic_lqr
 from .common import Design, weight_matrix
 from .lqr import FIELD_SAMPLES, default_lqr_weights
@@ -49,16 +49,28 @@ def default_dipole_weight(mission, R_torque=None) -> np.ndarray:
     return R_torque * b2
 
 
+def default_integral_weight(mission, integral) -> np.ndarray:
+    """Bryson weights of the integrated angles: ``(w0 / theta_max)^2`` each.
+
+    An angle integral of ``theta_max`` held over one orbit radian (``1 / w0`` seconds) weighs as
+    much as the angle ``theta_max`` itself (``theta_max``: ``controller.attitude_goal_deg``).
+    """
+    mission = load_mission(mission)
+    theta = np.deg2rad(mission.controller.attitude_goal_deg)
+    return np.full(len(check_integral(integral)), (mission.orbit.rate_rad_s / theta) ** 2)
+
+
 def design_periodic_lqr(mission, *, W=None, R=None, phases: int = DEFAULT_PHASES,
                         inertia=None, gain_input: str = "dipole", q=None,
-                        schedule: str = "orbit") -> Design:
+                        schedule: str = "orbit", integral=()) -> Design:
     """Periodic LQR of the true linearised loop, dipole or projected-torque input (module notes).
 
     Parameters
     ----------
     mission : Mission or str
-    W : array_like (6,) or (6, 6), optional
-        State weight; default the scale-aware Bryson weight of
+    W : array_like (6,), (6, 6), (nx,) or (nx, nx), optional
+        State weight (``nx = 6 + len(integral)``; with 6 entries the integrated angles get
+        :func:`default_integral_weight`); default the scale-aware Bryson weight of
         :func:`~robustmag.design.lqr.default_lqr_weights` (attitude goal, bandwidth
         ``controller.lqr_bandwidth_w0``), **not** the mission's ``controller.lqr_W``: those
         (GOCE: the thesis's section 5.2.2) were tuned for the averaged torque design and, on the
@@ -70,10 +82,10 @@ def design_periodic_lqr(mission, *, W=None, R=None, phases: int = DEFAULT_PHASES
         balance of Bryson's rule (a bare ``1 / m_max^2`` would be ~1e-6 against W ~ 1e3 and
         make the loop far faster than the orbit). On GOCE this gives a loop certified over the
         inertia box (continuous worst rho ~0.59) with peak dipoles ~30 A m^2 << m_max.
+        Torque input: [1 / (N m)^2], default the Bryson torque weight ``R_T``.
     phases : int
         Number N of gain phases per orbit (the gain is the phase average of the optimal
         time-varying gain).
-        Torque input: [1 / (N m)^2], default the Bryson torque weight ``R_T``.
     inertia : array_like (3, 3), optional
         Design inertia; default the mission's nominal inertia.
     gain_input : {"dipole", "torque"}
@@ -83,11 +95,16 @@ def design_periodic_lqr(mission, *, W=None, R=None, phases: int = DEFAULT_PHASES
     schedule : {"orbit", "field"}
         What selects the phase gain (recorded in the design; the design model is the mission's
         aligned dipole, where both select the same gain).
+    integral : sequence of {"roll", "pitch", "yaw"}
+        Angles whose integrals are fed back (integral action): the design model is augmented
+        with ``dz/dt = angle`` and the gain has ``6 + len(integral)`` columns. A constant
+        disturbance torque (the holding torque of the products of inertia) then leaves no orbit
+        mean on these angles.
 
     Returns
     -------
     Design
-        ``kind="periodic-lqr"``, ``K`` (N, 3, 6) with ``m = -K_k x`` (dipole input) or
+        ``kind="periodic-lqr"``, ``K`` (N, 3, nx) with ``m = -K_k x`` (dipole input) or
         ``T = -Gamma(q, b) K_k x`` (torque input), ``q`` (unused by a dipole gain). ``info`` holds the closed-loop
         characteristic exponents of the piecewise-constant loop (in units of w0), its spectral
         radius, the Riccati iteration (periods, convergence) and the synthesis time.
@@ -102,20 +119,34 @@ def design_periodic_lqr(mission, *, W=None, R=None, phases: int = DEFAULT_PHASES
     if qq.shape != (3,) or not np.all(np.isfinite(qq)) or np.any(qq <= 0):
         raise InputError(f"q: expected three positive projection weights, got {np.asarray(q).tolist()}", "q")
     J = mission.spacecraft.inertia_kgm2 if inertia is None else check_inertia(inertia, "inertia")
+    integral = check_integral(integral)
+    nx = 6 + len(integral)
     W_src = "call" if W is not None else "bryson"
     R_src = "call" if R is not None else ("bryson torque-equivalent (R_T mean|b|^2)"
                                           if gain_input == "dipole" else "bryson torque (R_T)")
     if W is None:
         W = default_lqr_weights(mission, inertia=J).W
-    W = weight_matrix(W, 6, "W", positive=False)
+    if integral and np.shape(W) in ((6,), (6, 6)):
+        Wz = default_integral_weight(mission, integral)
+        W = weight_matrix(W, 6, "W", positive=False)
+        W = np.block([[W, np.zeros((6, len(Wz)))], [np.zeros((len(Wz), 6)), np.diag(Wz)]])
+        W_src += " + bryson integral (w0 / theta_max)^2"
+    W = weight_matrix(W, nx, "W", positive=False)
     if R is not None:
         R = weight_matrix(R, 3, "R", positive=True)
     elif gain_input == "dipole":
         R = default_dipole_weight(mission)
     else:
         R = weight_matrix(default_lqr_weights(mission).R, 3, "R", positive=True)
-    loop = PeriodicLoop(mission, np.zeros((3, 6)), gain_input=gain_input, q=qq, inertias=J)
-    A, B = loop.A[0], loop.B[0]
+    loop = PeriodicLoop(mission, np.zeros((3, nx)), gain_input=gain_input, q=qq, inertias=J,
+                        integral=integral)
+    w0 = mission.orbit.rate_rad_s
+    # the Riccati equation is solved for x' = S x with the angle integrals in [rad / w0] (an
+    # integral in [rad s] is ~1/w0 times an angle and would make X badly scaled)
+    sc = np.concatenate([np.ones(6), np.full(nx - 6, w0)])
+    A = loop.A[0] * sc[:, None] / sc[None, :]
+    B = loop.B[0] * sc[:, None]
+    Ws = W / sc[:, None] / sc[None, :]
     fld = loop.field
 
     def b_m(t):
@@ -124,15 +155,19 @@ def design_periodic_lqr(mission, *, W=None, R=None, phases: int = DEFAULT_PHASES
         return -B @ skew(fld(t))
 
     t0 = time.perf_counter()
-    res = periodic_lqr(A, b_m, W, R, loop.period_s, phases=phases, rtol=1e-6, vectorized=True)
+    # periodic convergence to 1e-9 relative (the gains are wanted to rtol = 1e-6; the backward
+    # sweeps of a stiff design, e.g. with integral action, have a rounding floor near 1e-10)
+    res = periodic_lqr(A, b_m, Ws, R, loop.period_s, phases=phases, rtol=1e-6, tol=1e-9,
+                       vectorized=True)
     dt = time.perf_counter() - t0
-    w0 = mission.orbit.rate_rad_s
+    K = res.K * sc
     parameters = {"W": W, "R": R, "phases": phases, "W_source": W_src, "R_source": R_src,
-                  "gain_input": gain_input, "schedule": schedule,
+                  "gain_input": gain_input, "schedule": schedule, "integral": list(integral),
                   "gain": "phase average of R^-1 B_u(t)' X(t)"}
     info = {"synthesis_time_s": dt, "riccati_periods": res.periods,
             "riccati_convergence": res.convergence, "rho_nominal": res.spectral_radius,
             "exponents_re_w0": (res.exponents.real / w0).tolist(),
             "exponents_im_w0": (res.exponents.imag / w0).tolist()}
-    return Design(K=res.K, q=qq, kind="periodic-lqr", inertia_kgm2=J, parameters=parameters,
-                  info=info, mission=mission.name, gain_input=gain_input, schedule=schedule)
+    return Design(K=K, q=qq, kind="periodic-lqr", inertia_kgm2=J, parameters=parameters,
+                  info=info, mission=mission.name, gain_input=gain_input, schedule=schedule,
+                  integral=integral)

@@ -20,6 +20,13 @@
   (``w0^2 [4 J23, -3 J13, -J12]``, :func:`robustmag.model.dynamics.holding_torque`); with no
   actuator supplying it, it acts on the loop as the disturbance ``-T_hold``.
 
+Controller states: a design with ``integral=("yaw", ...)`` also feeds back the integrals of
+those angles, ``z_i = int angle_i dt``; the loop's state is then ``[x; z]`` of dimension
+``nx = 6 + len(integral)`` (``dz/dt = C_z x``, :meth:`PeriodicLoop.integrator_input`), the gains
+are (N, 3, nx) and every method below works on that state. In the periodic steady state the
+integrated angles have zero orbit mean (``z(T) = z(0)``). The sampled-data loop integrates them
+with the plant (the controller integrates its attitude measurement between the dipole updates).
+
 The loop is batched over inertias (leading axis ``n``). Its methods give the frozen-time
 matrices, the Floquet multipliers (continuous loop, or the lifted sampled-data loop with a
 zero-order hold of the dipole), the orbit-averaged LTI model, and the affine RK4 maps of one
@@ -41,11 +48,13 @@ from .dynamics import linear_matrices
 from .field import DipoleField, field_phase
 from .loop_sampled import SampledDataMixin, sample_count, skew
 
-__all__ = ["DEFAULT_METHOD", "DEFAULT_RTOL", "GAIN_INPUTS", "GAIN_SCHEDULES", "PeriodicLoop",
-           "check_gains", "gain_of", "residual_dipole", "sample_count", "skew"]
+__all__ = ["ANGLE_NAMES", "DEFAULT_METHOD", "DEFAULT_RTOL", "GAIN_INPUTS", "GAIN_SCHEDULES",
+           "PeriodicLoop", "check_gains", "check_integral", "gain_of", "residual_dipole",
+           "sample_count", "skew"]
 
 GAIN_INPUTS = ("torque", "dipole")
 GAIN_SCHEDULES = ("orbit", "field")
+ANGLE_NAMES = ("roll", "pitch", "yaw")
 _MAX_FAST_STEPS = 8192          # segments per orbit beyond which a fast loop gets one fixed evaluation          # memory of the exact sampled-data maps per chunk of inertias
 DEFAULT_RTOL = 1e-6
 DEFAULT_METHOD = "magnus6"
@@ -69,21 +78,50 @@ def _check_inertias(J):
     return Jb, J.ndim == 3
 
 
-def check_gains(gains, name: str = "gains") -> np.ndarray:
-    """Validate a constant (3, 6) or periodic (N, 3, 6) gain; returns (N, 3, 6) floats."""
+def check_integral(integral, name: str = "integral") -> tuple:
+    """Validate the integrated angles of a controller: a subset of ``("roll", "pitch", "yaw")``
+    (names or indices 0-2), returned as names in that canonical order (``()``: none)."""
+    if integral is None:
+        return ()
+    if isinstance(integral, str):
+        integral = (integral,)
+    try:
+        items = list(integral)
+    except TypeError:
+        raise InputError(f"{name}: expected a subset of {ANGLE_NAMES}, got {integral!r}", name) from None
+    idx = set()
+    for a in items:
+        if isinstance(a, str) and a in ANGLE_NAMES:
+            k = ANGLE_NAMES.index(a)
+        elif isinstance(a, (int, np.integer)) and not isinstance(a, bool) and 0 <= a < 3:
+            k = int(a)
+        else:
+            raise InputError(f"{name}: expected a subset of {ANGLE_NAMES} (or indices 0-2), got "
+                             f"{a!r} in {items!r}", name)
+        if k in idx:
+            raise InputError(f"{name}: {ANGLE_NAMES[k]!r} appears twice in {items!r}", name)
+        idx.add(k)
+    return tuple(ANGLE_NAMES[k] for k in sorted(idx))
+
+
+def check_gains(gains, name: str = "gains", states: int = 6) -> np.ndarray:
+    """Validate a constant (3, n) or periodic (N, 3, n) gain, ``n = states`` (6 plus the
+    integrated angles); returns (N, 3, n) floats."""
+    what = f"a (3, {states}) gain or (N, 3, {states}) periodic gains"
     if isinstance(gains, (str, bytes)) or gains is None:
-        raise InputError(f"{name}: expected a (3, 6) gain or (N, 3, 6) periodic gains, got "
-                         f"{gains!r}", name)
+        raise InputError(f"{name}: expected {what}, got {gains!r}", name)
     try:
         K = np.array(gains, dtype=float)
     except (TypeError, ValueError):
-        raise InputError(f"{name}: expected a (3, 6) gain or (N, 3, 6) periodic gains of numbers, "
-                         f"got {type(gains).__name__}", name) from None
+        raise InputError(f"{name}: expected {what} of numbers, got {type(gains).__name__}",
+                         name) from None
     if K.ndim == 2:
         K = K[None]
-    if K.ndim != 3 or K.shape[1:] != (3, 6) or K.shape[0] < 1:
-        raise InputError(f"{name}: expected a (3, 6) gain or (N, 3, 6) periodic gains, got shape "
-                         f"{np.shape(gains)}", name)
+    if K.ndim != 3 or K.shape[1:] != (3, states) or K.shape[0] < 1:
+        extra = (f" (a gain with {np.shape(gains)[-1] - 6} extra columns needs as many integrated "
+                 "angles: integral=...)" if K.ndim == 3 and K.shape[1] == 3
+                 and K.shape[2] > 6 and states == 6 else "")
+        raise InputError(f"{name}: expected {what}, got shape {np.shape(gains)}{extra}", name)
     if not np.all(np.isfinite(K)):
         bad = np.argwhere(~np.isfinite(K))[0]
         raise InputError(f"{name}: expected finite entries, got {K[tuple(bad)]} at index "
@@ -112,8 +150,9 @@ def residual_dipole(mission, value) -> np.ndarray:
     return arr
 
 
-def gain_of(design, mission=None, q=None, gain_input=None):
-    """``(gains (N, 3, 6), q, gain_input)`` of a design, a loop or a bare gain array.
+def gain_of(design, mission=None, q=None, gain_input=None, states: int = 6):
+    """``(gains (N, 3, states), q, gain_input)`` of a design, a loop or a bare gain array
+    (``states``: 6 plus the number of integrated angles).
 
     A bare array needs projection weights for a torque gain: ``q`` if given, else the mission's
     (``controller.q``) with a warning saying so. A python-control static gain (a ``StateSpace``
@@ -124,7 +163,8 @@ def gain_of(design, mission=None, q=None, gain_input=None):
     if hasattr(design, "gains") and hasattr(design, "q") and hasattr(design, "gain_input"):
         gi = design.gain_input if gain_input is None else gain_input
         qq = design.q if q is None else q
-        return check_gains(design.gains, "design gains"), np.asarray(qq, dtype=float), gi
+        return (check_gains(design.gains, "design gains", states), np.asarray(qq, dtype=float),
+                gi)
     if hasattr(design, "nstates") and hasattr(design, "D"):          # python-control system
         if design.nstates != 0 or np.shape(design.D) != (3, 6):
             raise InputError(f"design: a python-control system is accepted only as a static gain "
@@ -132,7 +172,7 @@ def gain_of(design, mission=None, q=None, gain_input=None):
                              f"of shape {np.shape(design.D)}", "design")
         design = -np.asarray(design.D, dtype=float)
     if isinstance(design, (np.ndarray, list, tuple)):
-        K = check_gains(design, "design")
+        K = check_gains(design, "design", states)
         gi = "torque" if gain_input is None else gain_input
         if q is None:
             if gi == "torque":
@@ -177,15 +217,21 @@ class PeriodicLoop(SampledDataMixin):
     schedule : {"orbit", "field"}, optional
         What selects the phase gain of a periodic gain (module notes); default the design's
         (``"orbit"`` for a bare array).
+    integral : sequence of {"roll", "pitch", "yaw"}, optional
+        Integrated angles of the controller (module notes, "Controller states"); default the
+        design's (none for a bare array). The gains then have ``6 + len(integral)`` columns.
     """
 
     def __init__(self, mission, design, *, q=None, gain_input=None, field=None, inertias=None,
-                 residual_dipole_Am2=None, holding_torque: bool = True, schedule=None):
+                 residual_dipole_Am2=None, holding_torque: bool = True, schedule=None,
+                 integral=None):
         from ..mission import Mission, load_mission
         if not isinstance(mission, Mission):
             mission = load_mission(mission)
         self.mission = mission
-        K, qq, gi = gain_of(design, mission, q, gain_input)
+        self.integral = check_integral(getattr(design, "integral", ()) if integral is None
+                                       else integral)
+        K, qq, gi = gain_of(design, mission, q, gain_input, 6 + len(self.integral))
         if gi not in GAIN_INPUTS:
             raise InputError(f"gain_input: expected one of {GAIN_INPUTS}, got {gi!r}", "gain_input")
         if qq.shape != (3,) or not np.all(np.isfinite(qq)) or np.any(qq <= 0):
@@ -214,13 +260,39 @@ class PeriodicLoop(SampledDataMixin):
                              "holding_torque")
         self.include_holding_torque = holding_torque
         self.label = getattr(design, "label", "custom gain")
-        self.A, self.B, bias = linear_matrices(self.inertias, mission.orbit.rate_rad_s)
+        A, B, bias = linear_matrices(self.inertias, mission.orbit.rate_rad_s)
+        self.A, self.B = self._augmented(A, B)
         self._cache = {}         # inertia-independent data (shared by with_inertias copies)
         # linear_matrices returns the torque acting at the orbit-frame attitude, -T_hold
         self.holding_torque_Nm = -bias
         self._disturbance_const = bias if holding_torque else np.zeros_like(bias)
 
     # ------------------------------------------------------------------ basics
+    def _augmented(self, A, B):
+        """The plant with the controller's integrators: ``d/dt z_i = angle_i`` (rows 6 on)."""
+        nz = len(self.integral)
+        if nz == 0:
+            return A, B
+        n = A.shape[0]
+        Aa = np.zeros((n, 6 + nz, 6 + nz))
+        Aa[:, :6, :6] = A
+        Aa[:, 6:, :6] = self.integrator_input()
+        Ba = np.zeros((n, 6 + nz, 3))
+        Ba[:, :6] = B
+        return Aa, Ba
+
+    def integrator_input(self) -> np.ndarray:
+        """``C_z`` (n_z, 6) of the controller states ``dz/dt = C_z x`` (the integrated angles)."""
+        C = np.zeros((len(self.integral), 6))
+        for i, a in enumerate(self.integral):
+            C[i, ANGLE_NAMES.index(a)] = 1.0
+        return C
+
+    @property
+    def nx(self) -> int:
+        """State dimension of the loop: 6 (angles, rates) plus the integrated angles."""
+        return 6 + len(self.integral)
+
     @property
     def period_s(self) -> float:
         return float(self.field.period_s)
@@ -264,6 +336,7 @@ class PeriodicLoop(SampledDataMixin):
     def with_inertias(self, inertias) -> "PeriodicLoop":
         """The same loop for other inertia(s)."""
         out = PeriodicLoop(self.mission, self, field=self.field, inertias=inertias,
+                           integral=self.integral,
                            residual_dipole_Am2=self.residual_dipole_Am2,
                            holding_torque=self.include_holding_torque)._labelled(self.label)
         out._cache = self._cache
@@ -277,6 +350,8 @@ class PeriodicLoop(SampledDataMixin):
         kind = f"periodic gain, {self.phases} phases" if self.periodic else "constant gain"
         if self.field_scheduled:
             kind += " on the field phase"
+        if self.integral:
+            kind += ", integral of " + "/".join(self.integral)
         return (f"PeriodicLoop(mission={self.mission.name!r}, {self.label!r}, {kind}, "
                 f"gain_input={self.gain_input!r}, q={self.q.tolist()}, inertias={self.n}, "
                 f"field={type(self.field).__name__}, residual_dipole_Am2="
@@ -286,7 +361,7 @@ class PeriodicLoop(SampledDataMixin):
         """JSON-serialisable description (recorded in results)."""
         fd = self.field.to_dict() if hasattr(self.field, "to_dict") else {"model": repr(self.field)}
         return {"design": self.label, "phases": self.phases, "gain_input": self.gain_input,
-                "schedule": self.schedule,
+                "schedule": self.schedule, "integral": list(self.integral),
                 "q": self.q.tolist(), "field": fd, "inertias": self.n,
                 "residual_dipole_Am2": self.residual_dipole_Am2.tolist(),
                 "holding_torque": self.include_holding_torque}
@@ -308,12 +383,12 @@ class PeriodicLoop(SampledDataMixin):
         return np.mod(k, self.phases).astype(int)
 
     def gain(self, t, *, phase=None) -> np.ndarray:
-        """Gain ``K(t)`` (..., 3, 6) at times t (or at given phase indices)."""
+        """Gain ``K(t)`` (..., 3, nx) at times t (or at given phase indices)."""
         k = self.phase_index(t) if phase is None else np.asarray(phase)
         return self.gains[k]
 
     def feedback(self, t, *, phase=None) -> np.ndarray:
-        """``F(t)`` (..., 3, 6) of the control torque ``T_c = -F(t) x`` at times t."""
+        """``F(t)`` (..., 3, nx) of the control torque ``T_c = -F(t) x`` at times t."""
         b = self.field(t)
         K = self.gain(t, phase=phase)
         if self.gain_input == "torque":
@@ -323,15 +398,15 @@ class PeriodicLoop(SampledDataMixin):
     def closed_loop(self, t, *, phase=None) -> np.ndarray:
         """Frozen-time closed-loop matrices ``A(J) - B(J) F(t)``.
 
-        Scalar t -> (n, 6, 6); a 1-D array of m times -> (n, m, 6, 6) (the convention of the
-        generic Floquet kernels).
+        Scalar t -> (n, nx, nx); a 1-D array of m times -> (n, m, nx, nx) (the convention of the
+        generic Floquet kernels; ``nx = 6`` plus the integrated angles).
         """
         t = np.asarray(t, dtype=float)
         F = self.feedback(t, phase=phase)
         if t.ndim == 0:
             return self.A - self.B @ F
         out = np.repeat(self.A[:, None], t.size, axis=1)
-        out[..., 3:, :] -= self.B[:, None, 3:, :] @ F[None]
+        out[..., 3:6, :] -= self.B[:, None, 3:6, :] @ F[None]
         return out
 
     def disturbance_torque(self, t) -> np.ndarray:
@@ -342,7 +417,7 @@ class PeriodicLoop(SampledDataMixin):
         return tm[None] + c
 
     def control(self, t, x):
-        """Control torque ``T_c`` and dipole ``m`` (both (..., 3)) for states x (..., 6) at t.
+        """Control torque ``T_c`` and dipole ``m`` (both (..., 3)) for states x (..., nx) at t.
 
         ``t`` broadcasts against the leading axes of ``x``; no saturation.
         """
@@ -479,8 +554,9 @@ class PeriodicLoop(SampledDataMixin):
     def _failed(self, method, rtol):
         """The result of a computation that met non-finite numbers: rho = inf, error = inf."""
         n = self.n
-        spec = floquet._Spectrum(np.full((n, 6), np.inf + 0j), np.full((n, 6), np.inf),
-                                 np.zeros((n, 6)), np.zeros(n, dtype=bool), np.full(n, np.inf))
+        nx = self.nx
+        spec = floquet._Spectrum(np.full((n, nx), np.inf + 0j), np.full((n, nx), np.inf),
+                                 np.zeros((n, nx)), np.zeros(n, dtype=bool), np.full(n, np.inf))
         return floquet._result(spec, np.full(n, np.inf), (n,), 0, method, rtol, False, None)
 
     def spectral_radius(self, sample_time_s=None, **kw):
@@ -499,7 +575,7 @@ class PeriodicLoop(SampledDataMixin):
 
     # ------------------------------------------------------------------ averaged model
     def averaged_feedback(self, intervals_per_orbit: int = 256) -> np.ndarray:
-        """Orbit average ``F_bar = (1/T) int_0^T F(t) dt`` (3, 6).
+        """Orbit average ``F_bar = (1/T) int_0^T F(t) dt`` (3, nx).
 
         Composite 16-point Gauss-Legendre on at least ``intervals_per_orbit`` equal intervals,
         each inside one gain phase (F is smooth there; with strongly unequal projection weights
@@ -524,7 +600,7 @@ class PeriodicLoop(SampledDataMixin):
         import control
         F = self.averaged_feedback()
         A = self.A[index] - self.B[index] @ F
-        return control.ss(A, self.B[index], np.eye(6), np.zeros((6, 3)))
+        return control.ss(A, self.B[index], np.eye(self.nx), np.zeros((self.nx, 3)))
 
     # ------------------------------------------------------------------ RK4 maps
     def steps_for(self, steps_per_orbit: int) -> int:
@@ -534,7 +610,7 @@ class PeriodicLoop(SampledDataMixin):
         return int(math.ceil(steps_per_orbit / N) * N)
 
     def rk4_maps(self, steps_per_orbit: int, *, index=slice(None)) -> np.ndarray:
-        """RK4 steps of one orbit as affine maps of ``z = [x; 1]``: (n, S, 7, 7).
+        """RK4 steps of one orbit as affine maps of ``z = [x; 1]``: (n, S, nx + 1, nx + 1).
 
         ``S = steps_for(steps_per_orbit)``; step ``k`` covers ``[k h, (k + 1) h)``, ``h = T / S``,
         and uses the gain of its phase at all three RK4 stages.
@@ -547,9 +623,9 @@ class PeriodicLoop(SampledDataMixin):
         return self.rk4_affine_steps(nodes, h, index)
 
     def rk4_affine_steps(self, nodes, h: float, index=slice(None)) -> np.ndarray:
-        """RK4 steps (b, S, 7, 7) of the affine loop ``[x; 1]`` from its values at the nodes.
+        """RK4 steps (b, S, nx + 1, nx + 1) of the affine loop ``[x; 1]`` from its values at the nodes.
 
-        ``nodes``: three pairs ``(F, b)`` -- feedback matrices (S, 3, 6) and field (S, 3) [T] at
+        ``nodes``: three pairs ``(F, b)`` -- feedback matrices (S, 3, nx) and field (S, 3) [T] at
         the start, middle and end of the S steps of length ``h`` [s]; ``index`` selects the
         inertias. ``K1 = Z(t)``, ``K2 = Z(t + h/2) (I + h/2 K1)``, ``K3 = Z(t + h/2) (I + h/2 K2)``,
         ``K4 = Z(t + h) (I + h K3)``, step ``I + h/6 (K1 + 2 K2 + 2 K3 + K4)``.
@@ -557,15 +633,16 @@ class PeriodicLoop(SampledDataMixin):
         A, B = self.A[index], self.B[index]
         c = self._disturbance_const[index]
         maps = []
+        nx = self.nx
         for F, b in nodes:
-            Acl = A[:, None] - np.einsum("bij,njk->bnik", B, F)                  # (b, S, 6, 6)
+            Acl = A[:, None] - np.einsum("bij,njk->bnik", B, F)                  # (b, S, nx, nx)
             w = np.cross(self.residual_dipole_Am2, b)[None] + c[:, None]
-            Z = np.zeros(Acl.shape[:2] + (7, 7))
-            Z[..., :6, :6] = Acl
-            Z[..., :6, 6] = np.einsum("bij,bnj->bni", B, w)
+            Z = np.zeros(Acl.shape[:2] + (nx + 1, nx + 1))
+            Z[..., :nx, :nx] = Acl
+            Z[..., :nx, nx] = np.einsum("bij,bnj->bni", B, w)
             maps.append(Z)
         Z0, Zh, Z1 = maps
-        eye = np.eye(7)
+        eye = np.eye(nx + 1)
         K1 = Z0
         K2 = Zh @ (eye + h / 2 * K1)
         K3 = Zh @ (eye + h / 2 * K2)
@@ -573,10 +650,11 @@ class PeriodicLoop(SampledDataMixin):
         return eye + h / 6 * (K1 + 2 * K2 + 2 * K3 + K4)
 
     def one_orbit_map(self, steps_per_orbit: int = 1000):
-        """The affine RK4 one-orbit map ``x(T) = Phi x(0) + c``: ``(Phi (n, 6, 6), c (n, 6))``."""
+        """The affine RK4 one-orbit map ``x(T) = Phi x(0) + c``: ``(Phi (n, nx, nx), c (n, nx))``."""
         M = self.rk4_maps(steps_per_orbit)
-        P = np.broadcast_to(np.eye(7), (M.shape[0], 7, 7)).copy()
+        nx = self.nx
+        P = np.broadcast_to(np.eye(nx + 1), (M.shape[0], nx + 1, nx + 1)).copy()
         with np.errstate(all="ignore"):
             for k in range(M.shape[1]):
                 P = M[:, k] @ P
-        return P[:, :6, :6], P[:, :6, 6]
+        return P[:, :nx, :nx], P[:, :nx, nx]

@@ -67,7 +67,7 @@ class SampledDataMixin:
         return sample_count(self.period_s, sample_time_s)
 
     def discrete_gains(self, samples: int) -> np.ndarray:
-        """Dipole gains ``K_d,k`` (N_s, 3, 6) of the sampled controller, ``m_k = -K_d,k x_k``.
+        """Dipole gains ``K_d,k`` (N_s, 3, nx) of the sampled controller, ``m_k = -K_d,k x_k``.
 
         A torque gain gives ``K_d,k = [b_k]x Gamma(q, b_k) K(t_k) / |b_k|^2`` (the dipole that
         realises the projected torque at the sample); a dipole gain is used as it is.
@@ -100,9 +100,9 @@ class SampledDataMixin:
 
         Returns
         -------
-        Phi : ndarray (n, 6, 6)
-        P : ndarray (n, 6, 9)
-        C : ndarray (N_s, 9, 6)
+        Phi : ndarray (n, nx, nx)
+        P : ndarray (n, nx, 9)
+        C : ndarray (N_s, 9, nx)
         """
         if not hasattr(self.field, "harmonics"):
             raise InputError("field: the exact sampled-data maps need a field with harmonics(t); "
@@ -113,29 +113,30 @@ class SampledDataMixin:
         tk = np.arange(ns) * h
         w, b_c, u, v = self.field.harmonics(tk)
         A, B = self.A[index], self.B[index]
-        nb = A.shape[0]
-        Z = np.zeros((nb, 15, 15))
-        Z[:, :6, :6] = A
-        Z[:, :6, 6:9] = B
-        Z[:, :6, 9:12] = B
-        Z[:, 9:12, 12:15] = -w * np.eye(3)
-        Z[:, 12:15, 9:12] = w * np.eye(3)
+        nb, nx = A.shape[0], A.shape[1]
+        Z = np.zeros((nb, nx + 9, nx + 9))
+        Z[:, :nx, :nx] = A
+        Z[:, :nx, nx:nx + 3] = B
+        Z[:, :nx, nx + 3:nx + 6] = B
+        Z[:, nx + 3:nx + 6, nx + 6:] = -w * np.eye(3)
+        Z[:, nx + 6:, nx + 3:nx + 6] = w * np.eye(3)
         E = expm(Z * h)
-        Phi, P0, Pc, Ps = E[:, :6, :6], E[:, :6, 6:9], E[:, :6, 9:12], -E[:, :6, 12:15]
+        Phi, P0 = E[:, :nx, :nx], E[:, :nx, nx:nx + 3]
+        Pc, Ps = E[:, :nx, nx + 3:nx + 6], -E[:, :nx, nx + 6:]
         key = ("zoh C", ns)
         if key not in self._cache:
-            Kd = self.discrete_gains(ns)                                  # (N_s, 3, 6)
+            Kd = self.discrete_gains(ns)                                  # (N_s, 3, nx)
             self._cache[key] = np.ascontiguousarray(
-                np.concatenate([skew(b_c) @ Kd, skew(u) @ Kd, skew(v) @ Kd], axis=1))  # (N_s, 9, 6)
+                np.concatenate([skew(b_c) @ Kd, skew(u) @ Kd, skew(v) @ Kd], axis=1))  # (N_s, 9, nx)
         C = self._cache[key]
-        P = np.concatenate([P0, Pc, Ps], axis=2)                                  # (n, 6, 9)
+        P = np.concatenate([P0, Pc, Ps], axis=2)                                  # (n, nx, 9)
         return np.ascontiguousarray(Phi), P, C
 
     def zoh_factors(self, sample_time_s: float, *, index=slice(None), expm=None) -> np.ndarray:
-        """Exact one-sample maps ``F_k = e^{A h} - Gamma_k K_d,k`` (n, N_s, 6, 6) of the sampled
+        """Exact one-sample maps ``F_k = e^{A h} - Gamma_k K_d,k`` (n, N_s, nx, nx) of the sampled
         loop (see :meth:`zoh_parts`)."""
         Phi, P, C = self.zoh_parts(sample_time_s, index=index, expm=expm)
-        F = P[:, None] @ C[None]                                                  # (n, N_s, 6, 6)
+        F = P[:, None] @ C[None]                                                  # (n, N_s, nx, nx)
         F += Phi[:, None]
         return F
 
@@ -179,13 +180,13 @@ class SampledDataMixin:
         Phi_a, P_a, C = self.zoh_parts(sample_time_s)
         Phi_b, P_b, _ = self.zoh_parts(sample_time_s, expm=scipy.linalg.expm)
         n = self.n
-        mu = np.full((n, 6), np.inf + 0j)
+        mu = np.full((n, self.nx), np.inf + 0j)
         err = np.full(n, np.inf)
         schur = np.zeros(n, dtype=bool)
         cond = np.full(n, np.inf)
         with np.errstate(all="ignore"):
             if eig == "periodic_schur":
-                chunk = max(1, int(_MAX_ZOH_BYTES // (ns * 36 * 8 * 3)))
+                chunk = max(1, int(_MAX_ZOH_BYTES // (ns * self.nx ** 2 * 8 * 3)))
                 for lo in range(0, n, chunk):
                     sl = slice(lo, min(n, lo + chunk))
                     F = P_a[sl, None] @ C[None]
@@ -209,7 +210,7 @@ class SampledDataMixin:
             ok_b = np.all(np.isfinite(prod_b), axis=(1, 2)) & np.isfinite(logscale_b)
             lam_b = np.linalg.eigvals(np.where(ok_b[:, None, None], prod_b, 0.0))
             rb = np.exp(logscale_b + np.log(np.max(np.abs(lam_b), axis=-1)))
-            kappa = _dominant_condition(np.where(ok_b[:, None, None], prod_b, np.eye(6)))
+            kappa = _dominant_condition(np.where(ok_b[:, None, None], prod_b, np.eye(self.nx)))
             ra = np.max(np.abs(mu), axis=-1)
             good = np.isfinite(ra) & ok_b
             err[good] = (np.abs(ra - rb) + 16 * np.finfo(float).eps * ns * kappa

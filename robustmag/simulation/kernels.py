@@ -11,7 +11,10 @@ and commands
   and the dipole ``m = b_meas x T_mr / |b_meas|^2``;
 * ``gain_input="dipole"``: the dipole ``m = -K_p x_meas`` directly;
 
-then saturates the dipole at the magnetorquer limit (mission mode). The DIPOLE is held constant
+A design with integral action also feeds back the integrals ``z`` of the chosen measured angles,
+accumulated by the controller at its samples (``z_{k+1} = z_k + Ts angle_k``, ``z_0 = 0``; the
+gain's columns 6 on act on ``z_k``). Then the controller
+saturates the dipole at the magnetorquer limit (mission mode). The DIPOLE is held constant
 over the sample interval (zero-order hold); the torque ``m x b_body(t)`` still varies within the
 interval with the field and the attitude. Integration: fixed-step classical RK4, ``substeps``
 steps per sample, the quaternion renormalised after every step; outputs on a uniform grid come
@@ -75,13 +78,16 @@ def _gauss_np(key, k: int):
 
 # --------------------------------------------------------------------------- controller
 
-def _controller(R, S, rate, K, q_w, m_max, sat_mode, noise_sd, keys, dipole_input=False):
+def _controller(R, S, rate, K, q_w, m_max, sat_mode, noise_sd, keys, dipole_input=False,
+                z=None, iz=()):
     """Sampled controller (numpy engine): measured state -> dipole (3, n) [A m^2].
 
     ``R`` are the attitude rows of :meth:`NonlinearPlant.attitude_rows` at the sample instant,
-    ``K`` (3, 6) the gain of the sample's orbit phase, ``sat_mode`` 0 (none), 1 (per axis) or 2
-    (norm); ``keys`` the per-sample noise keys or None; ``dipole_input``: ``m = -K x`` directly
-    instead of the ideal torque through the weighted projection.
+    ``K`` (3, 6 + n_z) the gain of the sample's orbit phase, ``sat_mode`` 0 (none), 1 (per axis)
+    or 2 (norm); ``keys`` the per-sample noise keys or None; ``dipole_input``: ``m = -K x``
+    directly instead of the ideal torque through the weighted projection; ``z`` (n_z, n) the
+    controller's angle integrals, of the angles ``iz`` (indices 0-2). Returns the dipole and the
+    measured angles (3, n) (what the integrators accumulate).
     """
     c3, c2, c1 = R[0:3], R[3:6], R[6:9]
     c = [[c1[0], c2[0], c3[0]], [c1[1], c2[1], c3[1]], [c1[2], c2[2], c3[2]]]
@@ -93,16 +99,18 @@ def _controller(R, S, rate, K, q_w, m_max, sat_mode, noise_sd, keys, dipole_inpu
             x[k] += noise_sd[0] * _gauss_np(keys, k)
             x[3 + k] += noise_sd[1] * _gauss_np(keys, 3 + k)
             b[k] += noise_sd[2] * _gauss_np(keys, 6 + k)
+    t_mi = -(K[:, :6] @ x)
+    if len(iz):
+        t_mi -= K[:, 6:] @ z
     if dipole_input:
-        return _saturate(-(K @ x), m_max, sat_mode)
-    t_mi = -(K @ x)
+        return _saturate(t_mi, m_max, sat_mode), x[:3]
     bq = b / q_w[:, None]
     s = (b[0] * t_mi[0] + b[1] * t_mi[1] + b[2] * t_mi[2]) / (b[0] * bq[0] + b[1] * bq[1] + b[2] * bq[2])
     t_mr = t_mi - bq * s                                          # Gamma(q, b) T_mi (thesis eq. 3.36)
     bb = b[0] * b[0] + b[1] * b[1] + b[2] * b[2]
     m = np.stack([b[1] * t_mr[2] - b[2] * t_mr[1], b[2] * t_mr[0] - b[0] * t_mr[2],
                   b[0] * t_mr[1] - b[1] * t_mr[0]]) / bb            # b x T_mr / |b|^2
-    return _saturate(m, m_max, sat_mode)
+    return _saturate(m, m_max, sat_mode), x[:3]
 
 
 def _saturate(m, m_max, sat_mode):
@@ -134,13 +142,19 @@ def run_numpy(p):
     ks = [np.empty_like(S) for _ in range(4)]
     m = np.zeros((3, n))
     m_tot = m + m0
+    iz = p["iz"]
+    z = np.zeros((len(iz), n))
+    ts = h * substeps
     j = 0
     for i in range(n_steps):
         if i % substeps == 0:
             R = plant.attitude_rows(S, bo[2 * i])
             keys = None if noise_keys is None else _splitmix(noise_keys ^ np.uint64(i // substeps))
-            m = _controller(R, S, p["w0"], p["K"][p["phase"][i // substeps]], p["q"], m_max,
-                            p["sat_mode"], p["noise_sd"], keys, p["dipole_input"])
+            m, angles = _controller(R, S, p["w0"], p["K"][p["phase"][i // substeps]], p["q"],
+                                    m_max, p["sat_mode"], p["noise_sd"], keys, p["dipole_input"],
+                                    z, iz)
+            for r, a in enumerate(iz):
+                z[r] += ts * angles[a]
             m_tot = m + m0
             am = np.abs(m)
             np.maximum(peak, am, out=peak)
@@ -243,7 +257,7 @@ if numba is not None:
 
     @_jit()
     def _nb_control(q0, q1, q2, q3, w1, w2, w3, bx, by, bz, K, ph, dipole_input, qw, mmax,
-                    sat_mode, w0, noise_sd, noisy, key):
+                    sat_mode, w0, noise_sd, noisy, key, z, iz):
         c11, c12, c13, c21, c22, c23, c31, c32, c33 = _nb_dcm(q0, q1, q2, q3)
         x1 = math.atan2(c23, c33)
         x2 = -math.asin(min(max(c13, -1.0), 1.0))
@@ -275,6 +289,10 @@ if numba is not None:
                + K[ph, 1, 4] * x5 + K[ph, 1, 5] * x6)
         t3 = -(K[ph, 2, 0] * x1 + K[ph, 2, 1] * x2 + K[ph, 2, 2] * x3 + K[ph, 2, 3] * x4
                + K[ph, 2, 4] * x5 + K[ph, 2, 5] * x6)
+        for r in range(iz.shape[0]):             # the angle integrals of integral action
+            t1 -= K[ph, 0, 6 + r] * z[r]
+            t2 -= K[ph, 1, 6 + r] * z[r]
+            t3 -= K[ph, 2, 6 + r] * z[r]
         if dipole_input:
             m1, m2, m3 = t1, t2, t3
         else:
@@ -295,13 +313,15 @@ if numba is not None:
             e = max(abs(m1) / mmax[0], abs(m2) / mmax[1], abs(m3) / mmax[2])
             if e > 1.0:
                 m1, m2, m3 = m1 / e, m2 / e, m3 / e
-        return m1, m2, m3
+        return m1, m2, m3, x1, x2, x3
 
     @_jit(nogil=True)
     def _nb_kernel(J6, Ji6, S0, bo, K, phase, dipole_input, qw, mmax, sat_mode, m0, w0, gg, ar, h,
                    substeps, n_steps, out_step, out_theta, window_step, noise_sd, noisy, keys,
-                   out_S, out_m, peak, steady, nsat):
+                   out_S, out_m, peak, steady, nsat, iz):
         n = J6.shape[0]
+        ts = h * substeps
+        z = np.zeros(iz.shape[0])
         n_out = out_step.shape[0]
         sat_rel = 1.0 - SATURATION_REL_TOL
         for s in range(n):
@@ -310,13 +330,18 @@ if numba is not None:
             q0, q1, q2, q3 = S0[s, 0], S0[s, 1], S0[s, 2], S0[s, 3]
             w1, w2, w3 = S0[s, 4], S0[s, 5], S0[s, 6]
             m1 = m2 = m3 = 0.0
+            z[:] = 0.0
             j = 0
             for i in range(n_steps):
                 if i % substeps == 0:
                     key = _nb_splitmix(keys[s] ^ np.uint64(i // substeps))
-                    m1, m2, m3 = _nb_control(q0, q1, q2, q3, w1, w2, w3, bo[2 * i, 0], bo[2 * i, 1],
-                                             bo[2 * i, 2], K, phase[i // substeps], dipole_input,
-                                             qw, mmax, sat_mode, w0, noise_sd, noisy, key)
+                    m1, m2, m3, x1, x2, x3 = _nb_control(
+                        q0, q1, q2, q3, w1, w2, w3, bo[2 * i, 0], bo[2 * i, 1], bo[2 * i, 2], K,
+                        phase[i // substeps], dipole_input, qw, mmax, sat_mode, w0, noise_sd,
+                        noisy, key, z, iz)
+                    for r in range(iz.shape[0]):
+                        a = iz[r]
+                        z[r] += ts * (x1 if a == 0 else (x2 if a == 1 else x3))
                     a1, a2, a3 = abs(m1), abs(m2), abs(m3)
                     peak[s, 0] = max(peak[s, 0], a1)
                     peak[s, 1] = max(peak[s, 1], a2)
@@ -400,13 +425,14 @@ def run_numba(p):
     S0, bo, K, qw, m_max, m0, noise_sd = (
         np.array(p[k], dtype=float, order="C") for k in ("S0", "bo", "K", "q", "m_max", "m0", "noise_sd"))
     phase = np.array(p["phase"], dtype=np.int64, order="C")
+    iz = np.array(p["iz"], dtype=np.int64, order="C").reshape(-1)
 
     def run(sl):
         _nb_kernel(J6[sl], Ji6[sl], S0[sl], bo, K, phase, bool(p["dipole_input"]), qw, m_max,
                    p["sat_mode"], m0, p["w0"],
                    p["gg"], ar, p["h"], p["substeps"], p["n_steps"], p["out_step"], p["out_theta"],
                    p["window_step"], noise_sd, bool(p["noise"]), keys[sl], out_S[sl], out_m[sl],
-                   peak[sl], steady[sl], nsat[sl])
+                   peak[sl], steady[sl], nsat[sl], iz)
 
     # the kernel releases the GIL: one thread per core on disjoint slices of the batch
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()

@@ -83,7 +83,8 @@ def simulate_linear(mission, design, *, orbits: float = 10.0, residual_dipole_Am
     ----------
     mission : Mission or str
     design : Design, PeriodicLoop or array_like (3, 6) / (N, 3, 6)
-        Constant or periodic gain (see :class:`~robustmag.model.loop.PeriodicLoop`).
+        Constant or periodic gain (see :class:`~robustmag.model.loop.PeriodicLoop`); with
+        integral action the integrators start at 0 and the result holds the 6 plant states.
     orbits : float
         Duration in orbits.
     residual_dipole_Am2 : None, float or array_like (3,)
@@ -167,7 +168,9 @@ def simulate_linear(mission, design, *, orbits: float = 10.0, residual_dipole_Am
     every = steps_per_orbit // output_per_orbit
     h = period / steps_per_orbit
     t_out = np.arange(0, n_steps + 1, every) * h
-    X = np.broadcast_to(x0, (loop.n, 6)).copy()
+    nx = loop.nx                       # 6, plus the controller's integrators (start at 0)
+    X = np.zeros((loop.n, nx))
+    X[:, :6] = x0
     closed_form = is_dipole(loop.field) and t0 == 0.0
     hist = None
     if method == "rk4" and not closed_form:
@@ -180,7 +183,7 @@ def simulate_linear(mission, design, *, orbits: float = 10.0, residual_dipole_Am
         xs = _rk4_affine(loop, X, steps_per_orbit, n_steps, every)
     elif method == "rk4":
         route = "closed-form dipole, state steps"
-        xs = np.empty((len(t_out), loop.n, 6))
+        xs = np.empty((len(t_out), loop.n, nx))
         xs[0] = X
         k_out = 1
         for i in range(n_steps):
@@ -194,10 +197,10 @@ def simulate_linear(mission, design, *, orbits: float = 10.0, residual_dipole_Am
             if (i + 1) % every == 0:
                 xs[k_out] = X
                 k_out += 1
-        xs = np.moveaxis(xs, 0, 1)  # (batch, n_t, 6)
+        xs = np.moveaxis(xs, 0, 1)  # (batch, n_t, nx)
     else:
         route = "solve_ivp DOP853, field evaluated at every stage"
-        sol = solve_ivp(lambda t, x: rhs(t0 + t, x[None])[0], (0.0, t_out[-1]), x0,
+        sol = solve_ivp(lambda t, x: rhs(t0 + t, x[None])[0], (0.0, t_out[-1]), X[0],
                         method="DOP853", t_eval=t_out, rtol=rtol, atol=rtol * 1e-6,
                         max_step=period / (4 * loop.phases) if loop.periodic else np.inf)
         if not sol.success:
@@ -213,11 +216,12 @@ def simulate_linear(mission, design, *, orbits: float = 10.0, residual_dipole_Am
               "x0": np.asarray(x0).tolist(), "steps_per_orbit": steps_per_orbit, "method": method,
               "saturation": saturation, "holding_torque": holding_torque, "design": loop.label,
               "gain_phases": loop.phases, "gain_input": loop.gain_input,
+              "integral": list(loop.integral),
               "mission": mission.name, "mission_digest": mission.digest(), "t0_s": t0,
               "field": describe(loop.field), "field_periodic": is_periodic(loop.field),
               "route": route, "tumble_deg": tumble_deg}
     res = SimulationResult.from_histories(
-        t_out, xs, m, t_mr, t_d, period_s=period, m_max_Am2=mt.m_max_Am2, inputs=inputs,
+        t_out, xs[..., :6], m, t_mr, t_d, period_s=period, m_max_Am2=mt.m_max_Am2, inputs=inputs,
         inertia_kgm2=loop.inertias if batched else loop.inertias[0], t0_s=t0,
         tumble_deg=tumble_deg)
     return res if batched else res.item(0)
@@ -227,7 +231,7 @@ _MAX_MAP_BYTES = 150e6
 
 
 def _chunk(loop, n_per) -> int:
-    return max(1, int(_MAX_MAP_BYTES // (n_per * 49 * 8 * 3)))
+    return max(1, int(_MAX_MAP_BYTES // (n_per * (loop.nx + 1) ** 2 * 8 * 3)))
 
 
 def _rk4_affine(loop, X, n_per, n_steps, every, maps=None):
@@ -235,9 +239,11 @@ def _rk4_affine(loop, X, n_per, n_steps, every, maps=None):
 
     The loop is linear in x with T-periodic coefficients, so the RK4 step from phase k is an
     affine map ``z -> M_k z`` of ``z = [x; 1]`` (:meth:`PeriodicLoop.rk4_maps`, or ``maps(index)``
-    (n, n_per, 7, 7) for the inertias ``index``); the maps of one orbit are computed at once
-    (vectorised) and then applied cyclically. Identical to stepping RK4 on the state.
+    (n, n_per, nx + 1, nx + 1) for the inertias ``index``); the maps of one orbit are computed at
+    once (vectorised) and then applied cyclically. Identical to stepping RK4 on the state.
+    Returns the full states (batch, n_out, nx).
     """
+    nx = loop.nx
     nb = loop.n
     out = []
     chunk = _chunk(loop, n_per)
@@ -246,15 +252,15 @@ def _rk4_affine(loop, X, n_per, n_steps, every, maps=None):
         M = loop.rk4_maps(n_per, index=sl) if maps is None else maps(sl)
         z = np.concatenate([X[sl], np.ones((X[sl].shape[0], 1))], axis=1)
         n_out = n_steps // every + 1
-        zs = np.empty((n_out, z.shape[0], 6))
-        zs[0] = z[:, :6]
+        zs = np.empty((n_out, z.shape[0], nx))
+        zs[0] = z[:, :nx]
         k_out = 1
-        Mt = np.ascontiguousarray(np.moveaxis(M, 1, 0))                # (N, b, 7, 7)
+        Mt = np.ascontiguousarray(np.moveaxis(M, 1, 0))                # (N, b, nx+1, nx+1)
         with np.errstate(all="ignore"):
             for i in range(n_steps):
                 z = np.einsum("bij,bj->bi", Mt[i % n_per], z)
                 if (i + 1) % every == 0:
-                    zs[k_out] = z[:, :6]
+                    zs[k_out] = z[:, :nx]
                     k_out += 1
         out.append(np.moveaxis(zs, 0, 1))
     return np.concatenate(out, axis=0)
@@ -318,7 +324,7 @@ def _rk4_tabulated(loop, X, t0, h, n_per, n_steps, every, sat):
     A periodic field without saturation: one orbit of the field, its affine maps applied
     cyclically (:func:`_rk4_affine`); otherwise the whole horizon, stepping the state
     (:func:`~robustmag.simulation.linear_tabulated.rk4_steps`). Returns the histories
-    (batch, n_t, 6) and a function of them giving ``(t_mr, m, t_d)`` at the outputs.
+    (batch, n_t, nx) and a function of them giving ``(t_mr, m, t_d)`` at the outputs.
     """
     cyclic = is_periodic(loop.field) and sat is None
     n_tab = n_per if cyclic else n_steps
@@ -343,8 +349,10 @@ class SteadyState:
     ----------
     t_s : ndarray (N + 1,)
         Times of one orbit [s].
-    x : ndarray (..., N + 1, 6)
+    x : ndarray (..., N + 1, nx)
         The T-periodic solution ``x*(t)`` (``x*(T) = x*(0)``); NaN where no steady state exists.
+        ``nx = 6`` (angles, rates), plus the controller's integrated angles of a design with
+        integral action (their orbit mean of the angle is then 0).
     amplitude_deg : ndarray (..., 3)
         ``max |angle|`` over the orbit [deg] (roll, pitch, yaw): what
         :attr:`SimulationResult.steady_amplitude_deg` tends to for long runs.
@@ -413,16 +421,17 @@ def steady_state(mission, design, *, residual_dipole_Am2=None, inertia=None,
     h = loop.period_s / n
     nb = loop.n
     rho = np.full(nb, np.inf)
-    xs = np.full((nb, n + 1, 6), np.nan)
+    nx = loop.nx
+    xs = np.full((nb, n + 1, nx), np.nan)
     chunk = _chunk(loop, n)
     with np.errstate(all="ignore"):
         for lo in range(0, nb, chunk):
             sl = slice(lo, min(nb, lo + chunk))
-            M = loop.rk4_maps(n, index=sl)                                    # (b, n, 7, 7)
-            P = np.broadcast_to(np.eye(7), (M.shape[0], 7, 7)).copy()
+            M = loop.rk4_maps(n, index=sl)                            # (b, n, nx+1, nx+1)
+            P = np.broadcast_to(np.eye(nx + 1), (M.shape[0], nx + 1, nx + 1)).copy()
             for k in range(n):
                 P = M[:, k] @ P
-            Phi, c = P[:, :6, :6], P[:, :6, 6]
+            Phi, c = P[:, :nx, :nx], P[:, :nx, nx]
             finite = np.all(np.isfinite(Phi), axis=(1, 2))
             r = np.full(M.shape[0], np.inf)
             if finite.any():
@@ -430,13 +439,13 @@ def steady_state(mission, design, *, residual_dipole_Am2=None, inertia=None,
             rho[sl] = r
             s = np.flatnonzero(r < 1)
             if s.size:
-                z = np.concatenate([np.linalg.solve(np.eye(6) - Phi[s], c[s][..., None])[..., 0],
+                z = np.concatenate([np.linalg.solve(np.eye(nx) - Phi[s], c[s][..., None])[..., 0],
                                     np.ones((s.size, 1))], axis=1)
-                xc = np.empty((s.size, n + 1, 6))
-                xc[:, 0] = z[:, :6]
+                xc = np.empty((s.size, n + 1, nx))
+                xc[:, 0] = z[:, :nx]
                 for k in range(n):
                     z = np.einsum("bij,bj->bi", M[s, k], z)
-                    xc[:, k + 1] = z[:, :6]
+                    xc[:, k + 1] = z[:, :nx]
                 xs[lo + s] = xc
         stable = rho < 1
         t = np.arange(n + 1) * h
@@ -448,8 +457,8 @@ def steady_state(mission, design, *, residual_dipole_Am2=None, inertia=None,
     inputs = {"model": "linear periodic steady state",
               "residual_dipole_Am2": loop.residual_dipole_Am2.tolist(), "steps_per_orbit": n,
               "holding_torque": holding_torque, "design": loop.label, "gain_phases": loop.phases,
-              "gain_input": loop.gain_input, "mission": mission.name,
-              "mission_digest": mission.digest()}
+              "gain_input": loop.gain_input, "integral": list(loop.integral),
+              "mission": mission.name, "mission_digest": mission.digest()}
     res = SteadyState(t, xs, amp, m, peak, rho, stable, inputs)
     if batched:
         return res

@@ -23,15 +23,15 @@ _MAX_BLOCK_BYTES = 50e6
 
 
 def feedback(loop, b, K) -> np.ndarray:
-    """``F`` (..., 3, 6) of ``T_c = -F x`` for fields ``b`` (..., 3) [T] and gains ``K``
-    (..., 3, 6): ``Gamma(q, b) K`` (torque gain) or ``-[b]x K`` (dipole gain)."""
+    """``F`` (..., 3, nx) of ``T_c = -F x`` for fields ``b`` (..., 3) [T] and gains ``K``
+    (..., 3, nx): ``Gamma(q, b) K`` (torque gain) or ``-[b]x K`` (dipole gain)."""
     if loop.gain_input == "torque":
         return weighted_projection(loop.q, b) @ K
     return -skew(b) @ K
 
 
 def tabulated_maps(loop, b, phase, h: float, index=slice(None)) -> np.ndarray:
-    """RK4 steps as affine maps of ``z = [x; 1]``, (n, S, 7, 7), from a field table.
+    """RK4 steps as affine maps of ``z = [x; 1]``, (n, S, nx + 1, nx + 1), from a field table.
 
     Parameters
     ----------
@@ -130,7 +130,7 @@ def rk4_steps(loop, X, b, phase, h: float, n_steps: int, every: int, sat=None) -
 def control_histories(loop, b, K, xs, sat=None):
     """Control torque, dipole and residual-dipole torque along histories, from tabulated fields.
 
-    ``b`` (n_t, 3) [T] and ``K`` (n_t, 3, 6) at the output times, ``xs`` (batch, n_t, 6).
+    ``b`` (n_t, 3) [T] and ``K`` (n_t, 3, nx) at the output times, ``xs`` (batch, n_t, nx).
     Returns ``(t_mr, m, t_d)`` of shapes (batch, n_t, 3), (batch, n_t, 3), (n_t, 3).
     """
     u = -np.einsum("tij,btj->bti", K, xs)

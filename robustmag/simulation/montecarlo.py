@@ -23,7 +23,7 @@ import numpy as np
 from .. import validate
 from ..errors import InputError
 from ..mission import load_mission
-from ..model.loop import PeriodicLoop, gain_of, residual_dipole
+from ..model.loop import PeriodicLoop, residual_dipole
 from ..serialize import jsonable
 from . import parallel
 from .fields import MemoField, TableField, check_field, default_field, describe, is_dipole
@@ -403,8 +403,8 @@ def monte_carlo(mission, design, samples: int = 500, orbits: float = 10.0, seed:
     m0 = residual_dipole(mission, residual_dipole_Am2)
     with warnings.catch_warnings():          # a bare gain's q warning comes from the simulator
         warnings.simplefilter("ignore")
-        gains, q, gain_input = gain_of(design, mission)
         loop0 = design if isinstance(design, PeriodicLoop) else PeriodicLoop(mission, design)
+        gains, q, gain_input = loop0.gains, loop0.q, loop0.gain_input
     resolved = check_field(default_field(mission, design) if field is None else field, mission)
     field_info = describe(resolved)
     sim_field = field                        # None: the simulator's default (bit-identical)
@@ -487,6 +487,7 @@ def monte_carlo(mission, design, samples: int = 500, orbits: float = 10.0, seed:
               "design": getattr(design, "label", "custom"),
               "K": np.asarray(getattr(design, "K", gains)).tolist(), "gain_input": gain_input,
               "gain_phases": int(gains.shape[0]), "q": np.asarray(q).tolist(),
+              "integral": list(loop0.integral),
               "mission": mission.name,
               "mission_digest": mission.digest(),
               "inertia_box": {"center_kgm2": box.center_kgm2.tolist(),

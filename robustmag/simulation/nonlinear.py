@@ -255,6 +255,7 @@ def simulate_nonlinear(mission, design, *, orbits: float = 10.0, residual_dipole
         "m0": m0, "m_max": m_max, "sat_mode": sat_mode, "K": np.asarray(loop.gains, dtype=float),
         "phase": loop.phase_index(t_samples).astype(np.int64),
         "dipole_input": loop.gain_input == "dipole", "q": np.asarray(loop.q, dtype=float), "S0": S0,
+        "iz": [("roll", "pitch", "yaw").index(a) for a in loop.integral],
         "window_step": int(np.ceil(window_start / h - 1e-9)),
         "noise": any(noise_sd), "noise_sd": noise_sd, "noise_seed": noise_seed}
     with np.errstate(all="ignore"):
@@ -282,7 +283,7 @@ def simulate_nonlinear(mission, design, *, orbits: float = 10.0, residual_dipole
               "engine": "numba" if use_numba else "numpy",
               "attitude": "quaternion of body relative to LORF, scalar first",
               "gain_phases": loop.phases, "gain_input": loop.gain_input,
-              "design": getattr(design, "label", "custom"), "mission": mission.name,
+              "integral": list(loop.integral), "design": getattr(design, "label", "custom"), "mission": mission.name,
               "mission_digest": mission.digest(), "t0_s": t0, "field": describe(field),
               "field_periodic": is_periodic(field), "tumble_deg": tumble_deg}
     res = SimulationResult.from_histories(

@@ -227,6 +227,10 @@ class SatelliteFamily:
         box = mission.spacecraft.inertia_box
         self.mission, self.design, self.box = mission, design, box
         self.loop = PeriodicLoop(mission, design, inertias=box.center_kgm2)
+        if self.loop.integral:
+            raise InputError(f"design: the proof covers static state feedback (6 states); this "
+                             f"design feeds back the integrals of {list(self.loop.integral)}: "
+                             "certify it with rm.certify (vertices, samples, search)", "design")
         if not hasattr(self.loop.field, "harmonics"):
             raise InputError("field: the proof needs the exact sampled-data maps of a field with "
                              "harmonics (the mission's dipole field)", "field")

@@ -182,19 +182,26 @@ def _lcm(a: int, b: int) -> int:
 
 
 def _scaled_rel_error(maps, diff, w0):
-    """``‖D^-1 ΔM D‖_2 / ‖D^-1 M D‖_2`` with ``D = diag(1, 1, 1, w0, w0, w0)``."""
-    d = np.array([1.0, 1.0, 1.0, w0, w0, w0])
+    """``‖D^-1 ΔM D‖_2 / ‖D^-1 M D‖_2`` with ``D = diag(1, 1, 1, w0, w0, w0)`` (angle
+    integrals of integral action: ``1 / w0``)."""
+    d = _state_scale(maps.shape[-1], w0)
     sc = lambda M: M / d[:, None] * d[None, :]  # noqa: E731
     num = np.linalg.norm(sc(diff), 2, axis=(-2, -1))
     den = np.linalg.norm(sc(maps), 2, axis=(-2, -1))
     return num / np.where(den > 0, den, 1.0)
 
 
+def _state_scale(nx, w0):
+    """``diag(D)``: angles 1, rates ``w0``, angle integrals ``1 / w0`` (``nx - 6`` of them)."""
+    return np.concatenate([np.ones(3), np.full(3, w0), np.full(nx - 6, 1.0 / w0)])
+
+
 def _sequence_growth(maps, per_window, w0):
     """``‖D^-1 M_{(N-1)S} ··· M_S M_0 D‖_2^{1/N}`` per inertia (renormalised products)."""
-    d = np.array([1.0, 1.0, 1.0, w0, w0, w0])
+    nx = maps.shape[-1]
+    d = _state_scale(nx, w0)
     seq = maps[:, ::per_window] / d[:, None] * d[None, :]
-    prod = np.broadcast_to(np.eye(6), (maps.shape[0], 6, 6)).copy()
+    prod = np.broadcast_to(np.eye(nx), (maps.shape[0], nx, nx)).copy()
     log = np.zeros(maps.shape[0])
     for k in range(seq.shape[1]):
         prod = seq[:, k] @ prod
@@ -224,7 +231,7 @@ def _continuous_maps(loop, windows, per_window, steps, bar):
     units = max(1, int(_MEMORY_BYTES // (steps * _BYTES_PER_STEP)))   # (inertia, window) pairs
     per_block = min(windows, units)
     chunk = max(1, units // per_block)
-    out = np.empty((n, windows, 6, 6))
+    out = np.empty((n, windows, loop.nx, loop.nx))
     for lo in range(0, n, chunk):
         sub = loop.with_inertias(loop.inertias[lo:lo + chunk])
         for j0, j1 in _blocks(windows, per_block):
@@ -280,9 +287,10 @@ def _sampled_maps(loop, windows, per_window, ns, nodes, bar):
     tau = (x + 1) * h / 2
     Phi = floquet.batched_expm(loop.A * h)
     E = floquet.batched_expm(loop.A[:, None] * (h - tau)[None, :, None, None]) @ loop.B[:, None]
-    E2 = np.swapaxes(E * (w * h / 2)[None, :, None, None], 1, 2).reshape(loop.n, 6, 3 * nodes)
+    nx = loop.nx
+    E2 = np.swapaxes(E * (w * h / 2)[None, :, None, None], 1, 2).reshape(loop.n, nx, 3 * nodes)
     per_block = max(1, min(windows, int(_MEMORY_BYTES // (ns * (800 + 400 * nodes)))))
-    out = np.empty((loop.n, windows, 6, 6))
+    out = np.empty((loop.n, windows, nx, nx))
     for j0, j1 in _blocks(windows, per_block):
         total = (j1 - j0 - 1) * shift + ns
         tk = (j0 * shift + np.arange(total)) * h
