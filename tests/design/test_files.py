@@ -110,3 +110,13 @@ def test_design_package_imports_no_higher_or_sibling_layer():
         mods = _imported_modules(path, "robustmag.design")
         bad = sorted(m for m in mods if m.startswith(forbidden))
         assert not bad, f"{path.name} imports {bad}"
+
+
+def test_mission_name_loads_its_recommended_design():
+    from robustmag.design.files import RECOMMENDED
+    d = rm.load_design("goce")
+    ref = rm.load_design(RECOMMENDED["goce"])
+    np.testing.assert_array_equal(d.K, ref.K)
+    assert d.mission == "goce" and d.info["recommended_for"] == "goce"
+    with pytest.raises(rm.InputError, match="recommended by mission"):
+        rm.load_design("no-such-design")
