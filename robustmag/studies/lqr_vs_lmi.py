@@ -62,6 +62,10 @@ def _designs(mission, quick):
     out[f"periodic LQR (torque input, {ph} phases)"] = (
         lambda: design_periodic_lqr(mission, phases=ph, gain_input="torque"),
         f"rm.design_periodic_lqr(m, phases={ph}, gain_input='torque')")
+    if not quick:
+        out[f"periodic LQR (dipole input, {ph} phases, roll + yaw integrals)"] = (
+            lambda: design_periodic_lqr(mission, phases=ph, integral=("roll", "yaw")),
+            f"rm.design_periodic_lqr(m, phases={ph}, integral=('roll', 'yaw'))")
     for name, d in sorted(shipped.items()):
         if d.kind == "lmi" and d.periodic:
             out[f"robust periodic LMI, pure ({name})"] = (lambda d=d: d, f"rm.load_design({name!r})")
