@@ -239,3 +239,11 @@ def test_to_jsonable_is_the_shared_converter_with_the_report_policy():
     assert out["b"] is False
     finite = {"m": np.arange(4.0).reshape(2, 2), "c": np.array([1 + 1j])}
     assert to_jsonable(finite) == jsonable(finite)
+
+
+def test_gains_plot_takes_integral_gains_and_rejects_bad_shapes(tmp_path):
+    from robustmag.report.plotting import plot_gains_over_orbit
+    K = np.ones((4, 3, 8))
+    assert plot_gains_over_orbit({"with integrals": K}, tmp_path / "g.png").is_file()
+    with pytest.raises(rm.InputError, match=r"\(N, 3, 6\)"):
+        plot_gains_over_orbit({"bad": np.ones((4, 3, 5))}, tmp_path / "h.png")

@@ -608,10 +608,11 @@ def plot_gains_over_orbit(gains: Mapping[str, object], path, *, title: str | Non
 
     Parameters
     ----------
-    gains : mapping name -> array_like (N, 3, 6)
+    gains : mapping name -> array_like (N, 3, nx)
         Phase gains of each design (piecewise constant over N equal phases: drawn as steps).
         Rows are normalised by the design's largest row norm, so designs of different units
-        (torque or dipole gains) share one axis per channel.
+        (torque or dipole gains) share one axis per channel. With integral action
+        (``nx > 6``) the norm is that of the state-feedback part (the first 6 columns).
     """
     if not isinstance(gains, Mapping) or not gains:
         raise InputError("gains: expected a non-empty mapping name -> (N, 3, 6) gains", "gains")
@@ -619,9 +620,10 @@ def plot_gains_over_orbit(gains: Mapping[str, object], path, *, title: str | Non
     panels = fig.subplots(3, 1, sharex=True)
     for name, K in gains.items():
         K = np.asarray(K, dtype=float)
-        if K.ndim != 3 or K.shape[1:] != (3, 6):
-            raise InputError(f"gains[{name!r}]: expected shape (N, 3, 6), got {K.shape}", "gains")
-        norms = np.linalg.norm(K, axis=2)                         # (N, 3)
+        if K.ndim != 3 or K.shape[1] != 3 or K.shape[2] < 6:
+            raise InputError(f"gains[{name!r}]: expected shape (N, 3, 6) (or (N, 3, 6 + integrals)),"
+                             f" got {K.shape}", "gains")
+        norms = np.linalg.norm(K[..., :6], axis=2)                # (N, 3)
         scale = float(np.max(norms)) or 1.0
         phase = np.arange(K.shape[0] + 1) / K.shape[0]
         for i, ax in enumerate(panels):
