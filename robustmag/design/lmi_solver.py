@@ -239,6 +239,17 @@ def solve_periodic_gains_cvxpy(prob) -> dict:
                             total_time_s=time.perf_counter() - t0)
 
 
+def clarabel_settings():
+    """Clarabel settings of the directly assembled programs (tolerances of ``SOLVER_OPTIONS``)."""
+    import clarabel
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    opts = SOLVER_OPTIONS["CLARABEL"]
+    settings.tol_gap_abs, settings.tol_gap_rel = opts["tol_gap_abs"], opts["tol_gap_rel"]
+    settings.tol_feas, settings.max_iter = opts["tol_feas"], opts["max_iter"]
+    return settings
+
+
 def _svec_index(n):
     """Row/column indices of Clarabel's PSD-triangle vectorisation (upper triangle, by columns)
     and the sqrt(2) scale of the off-diagonal entries."""
@@ -326,11 +337,7 @@ def solve_periodic_gains(prob) -> dict:
                       shape=(row0, nvar))
     b = np.concatenate(b_parts)
     q = np.zeros(nvar); q[0] = 1.0
-    settings = clarabel.DefaultSettings()
-    settings.verbose = False
-    opts = SOLVER_OPTIONS["CLARABEL"]
-    settings.tol_gap_abs, settings.tol_gap_rel = opts["tol_gap_abs"], opts["tol_gap_rel"]
-    settings.tol_feas, settings.max_iter = opts["tol_feas"], opts["max_iter"]
+    settings = clarabel_settings()
     t1 = time.perf_counter()
     solver = clarabel.DefaultSolver(sp.csc_matrix((nvar, nvar)), q, A, b, cones, settings)
     res = solver.solve()

@@ -41,6 +41,7 @@ in the sampled-data loop is :func:`robustmag.certify`'s.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 import warnings
@@ -56,6 +57,7 @@ from ..model.dynamics import linearize
 from ..model.loop import GAIN_INPUTS, PeriodicLoop, skew
 from .common import Design
 from .lmi_options import A_REF_RAD, design_inertias
+from .periodic_lmi_active import SOLVE_METHODS, solve_active_set
 
 OBJECTIVES = ("gain", "hinf")
 """``"gain"``: the smallest gain-norm bound that meets the decay over the design points;
@@ -65,10 +67,12 @@ DEFAULTS = {
     "objective": "gain",
     "phases": 48, "decay_rate_w0": 0.3, "angle_weights": (1.0, 1.0, 1.0),
     "control_weight": 0.02, "vertices": "box+nominal", "gain_input": "dipole",
-    "q": (1.0, 1.0, 1.0), "solver": "CLARABEL", "margin": 1e-6,
+    "q": (1.0, 1.0, 1.0), "solver": "CLARABEL", "margin": 1e-6, "solve": "one-shot",
 }
 """Defaults of the robust periodic LMI (the mission's ``[controller.lmi]`` record describes the
-constant-gain synthesis and is not used)."""
+constant-gain synthesis and is not used). ``solve`` is how the program is solved (``"one-shot"``
+or ``"active-set"``, :mod:`robustmag.design.periodic_lmi_active`): both return an optimum of the
+same program, so it is not part of the design's ``parameters``."""
 
 SUBSTEPS = 32
 """Field samples per phase for the phase averages of the input matrices."""
@@ -120,11 +124,19 @@ class PeriodicGainProblem:
     solver: str
     objective: str = "gain"
     gain_bound: float | None = None
+    subset: tuple | None = None
+    solve_method: str = "one-shot"
 
     @property
     def points(self):
-        """Design points ``(i, f)``: inertia index x field index."""
-        return [(i, f) for i in range(len(self.inertias)) for f in range(len(self.fields))]
+        """Design points ``(i, f)``: inertia index x field index (only those of ``subset``, the
+        indices into the full list, if given: the sub-problem of the active-set solve)."""
+        pts = [(i, f) for i in range(len(self.inertias)) for f in range(len(self.fields))]
+        return pts if self.subset is None else [pts[p] for p in self.subset]
+
+    def restricted(self, subset) -> "PeriodicGainProblem":
+        """The same program over the design points ``subset`` (indices into the full list)."""
+        return dataclasses.replace(self, subset=tuple(int(p) for p in subset))
 
     def gains_physical(self, K_hat) -> np.ndarray:
         """Physical gains (N, 3, 6) [A m^2 per rad, per rad/s] or [N m per ...] from scaled ones."""
@@ -235,21 +247,28 @@ class PeriodicGainProblem:
         return out
 
     def solve(self, *, route: str = "clarabel"):
-        """Solve (minimise gamma^2): ``route="clarabel"`` assembles the conic data directly
-        (fast); ``"cvxpy"`` goes through cvxpy (slow to compile; an independent route for tests)."""
+        """Solve (minimise gamma^2) in one program: ``route="clarabel"`` assembles the conic data
+        directly (fast); ``"cvxpy"`` goes through cvxpy (slow to compile; an independent route for
+        tests); ``"active-set"`` is the constraint generation over the design points of
+        :func:`robustmag.design.periodic_lmi_active.solve_active_set` (same optimum)."""
         from .lmi_solver import solve_periodic_gains, solve_periodic_gains_cvxpy
         if route == "clarabel":
             return solve_periodic_gains(self)
         if route == "cvxpy":
             return solve_periodic_gains_cvxpy(self)
-        raise InputError(f"route: expected 'clarabel' or 'cvxpy', got {route!r}", "route")
+        if route == "active-set":
+            return solve_active_set(self)
+        raise InputError(f"route: expected 'clarabel', 'cvxpy' or 'active-set', got {route!r}",
+                         "route")
 
 
 def periodic_gain_problem(mission, *, objective, phases, decay_rate_w0, angle_weights, control_weight,
-                          vertices, gain_input, q, solver, margin, fields=None, gain_bound=None):
+                          vertices, gain_input, q, solver, margin, fields=None, gain_bound=None,
+                          solve=DEFAULTS["solve"]):
     """Validate the options of :func:`design_periodic_lmi` and build the scaled LMI data."""
     mission = load_mission(mission)
     objective = validate.choice(objective, OBJECTIVES, "objective")
+    solve = validate.choice(solve, SOLVE_METHODS, "solve")
     N = validate.count(phases, "phases", 4, 720)
     alpha = validate.number(decay_rate_w0, "decay_rate_w0", nonnegative=True)
     aw = validate.vector(angle_weights, 3, "angle_weights")
@@ -345,7 +364,7 @@ def periodic_gain_problem(mission, *, objective, phases, decay_rate_w0, angle_we
         mission=mission, inertias=inertias, labels=labels, fields=fields, E=E, At=At, Bu=Bu,
         Bw=Bw, Cz=Cz, Dz=Dz, h=h, lam=math.exp(-alpha * h), phases=N, state_scale=S,
         input_unit=input_unit, gain_input=gain_input, q=q, params=params, margin=margin,
-        solver=solver, objective=objective, gain_bound=gain_bound)
+        solver=solver, objective=objective, gain_bound=gain_bound, solve_method=solve)
 
 
 def verify_periodic_gains(prob: PeriodicGainProblem, sol: dict) -> dict:
@@ -393,7 +412,7 @@ def verify_periodic_gains(prob: PeriodicGainProblem, sol: dict) -> dict:
 
 def design_periodic_lmi(mission, *, objective=None, phases=None, decay_rate_w0=None, angle_weights=None,
                         control_weight=None, vertices=None, gain_input=None, q=None, solver=None,
-                        margin=None, fields=None, gain_bound=None) -> Design:
+                        margin=None, fields=None, gain_bound=None, solve=None) -> Design:
     """Robust periodic state feedback over the inertia box (``rm.design_lmi(m, gains="periodic")``).
 
     Parameters (None = :data:`DEFAULTS`)
@@ -423,22 +442,27 @@ def design_periodic_lmi(mission, *, objective=None, phases=None, decay_rate_w0=N
     fields : field object or list of them, optional
         Fields of the design points (inertias x fields); default the mission's periodic field.
         A list of fitted periodic fields makes the gain robust over a field family.
+    solve : {"one-shot", "active-set"}
+        ``"one-shot"``: the whole program in one Clarabel solve; ``"active-set"``: constraint
+        generation over the design points (:mod:`robustmag.design.periodic_lmi_active`; the same
+        optimum and the same re-verification at every design point). Not part of ``parameters``.
 
     Returns
     -------
     Design
         ``kind="lmi"``, ``K`` (N, 3, 6); ``info`` holds the L2-gain bound ``hinf_gamma`` of the
         design model (from ``w``, ``|w| <= 1`` per channel, to the weighted angles [deg]), the
-        compile and solve times, the numpy re-verification and the true loop's Floquet
-        multipliers at the design points.
+        compile and solve times (``solve``; with ``"active-set"`` also ``active_set``: the
+        iterations, the active points and the subset-solve and check times per iteration), the
+        numpy re-verification and the true loop's Floquet multipliers at the design points.
     """
     t0 = time.perf_counter()
     given = {"objective": objective, "phases": phases, "decay_rate_w0": decay_rate_w0, "angle_weights": angle_weights,
              "control_weight": control_weight, "vertices": vertices, "gain_input": gain_input,
-             "q": q, "solver": solver, "margin": margin}
+             "q": q, "solver": solver, "margin": margin, "solve": solve}
     opts = {k: DEFAULTS[k] if v is None else v for k, v in given.items()}
     prob = periodic_gain_problem(mission, fields=fields, gain_bound=gain_bound, **opts)
-    sol = prob.solve()
+    sol = prob.solve(route="active-set" if prob.solve_method == "active-set" else "clarabel")
     report = verify_periodic_gains(prob, sol)
     K = prob.gains_physical(sol["K_hat"])
     bound = math.sqrt(sol["g"])
@@ -455,7 +479,7 @@ def design_periodic_lmi(mission, *, objective=None, phases=None, decay_rate_w0=N
                  "gain_norm_scaled": [float(np.linalg.norm(k, 2)) for k in sol["K_hat"]]}
     info = {"synthesis_time_s": time.perf_counter() - t0, "compile_time_s": sol["compile_time_s"],
             "solve_time_s": sol["solve_time_s"], "solver": prob.solver, "status": sol["status"],
-            "n_design_points": len(prob.points), **extra,
+            "solve": prob.solve_method, "n_design_points": len(prob.points), **extra,
             "verification": report,
             "proven": proven,
             "not_proven": ("the true loop between the phase nodes and away from the design points "
@@ -463,6 +487,8 @@ def design_periodic_lmi(mission, *, objective=None, phases=None, decay_rate_w0=N
                            "in verification)"),
             "parameter_sources": {k: ("call" if v is not None else "default")
                                   for k, v in given.items()}}
+    if "active_set" in sol:
+        info["active_set"] = sol["active_set"]
     return Design(K=K, q=prob.q, kind="lmi", inertia_kgm2=prob.mission.spacecraft.inertia_kgm2,
                   parameters=dict(prob.params), info=info, mission=prob.mission.name,
                   gain_input=prob.gain_input)
