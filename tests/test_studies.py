@@ -10,6 +10,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 
+@pytest.mark.slow      # ~45 s; the README's quick start runs the full study, and its parts are unit-tested
 def test_thesis_study_quick(tmp_path):
     out = tmp_path / "thesis"
     r = subprocess.run([sys.executable, str(ROOT / "studies" / "thesis_reproduction.py"), "-o", str(out),
@@ -65,6 +66,7 @@ def test_lqr_vs_lmi_study_quick(tmp_path):
         if r["design"].startswith("robust periodic LMI"):
             assert r["certificate"] == "stable" and r["worst rho (box)"] < 0.5
 
+@pytest.mark.slow      # ~60 s; its workflows (field, Monte Carlo, JSR) are unit-tested in tests/workflows
 def test_real_field_study_quick(tmp_path):
     # the whole study on reduced settings (2 samples, 1 epoch, 5 orbits, JSR over 4 orbits at
     # 2 vertices, 3 family members, the LMI at the nominal inertia): a smoke test of the path
