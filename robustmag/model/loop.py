@@ -24,8 +24,9 @@ Controller states: a design with ``integral=("yaw", ...)`` also feeds back the i
 those angles, ``z_i = int angle_i dt``; the loop's state is then ``[x; z]`` of dimension
 ``nx = 6 + len(integral)`` (``dz/dt = C_z x``, :meth:`PeriodicLoop.integrator_input`), the gains
 are (N, 3, nx) and every method below works on that state. In the periodic steady state the
-integrated angles have zero orbit mean (``z(T) = z(0)``). The sampled-data loop integrates them
-with the plant (the controller integrates its attitude measurement between the dipole updates).
+integrated angles have zero orbit mean (``z(T) = z(0)``). The loop (also its sampled-data
+certificate) integrates them exactly with the plant; the simulated sampled controller accumulates
+``Ts angle_k`` at its samples instead, a difference of order ``Ts / T``.
 
 The loop is batched over inertias (leading axis ``n``). Its methods give the frozen-time
 matrices, the Floquet multipliers (continuous loop, or the lifted sampled-data loop with a
@@ -281,11 +282,15 @@ class PeriodicLoop(SampledDataMixin):
         Ba[:, :6] = B
         return Aa, Ba
 
+    @property
+    def integral_indices(self) -> list:
+        """State indices (0 roll, 1 pitch, 2 yaw) of the integrated angles, in their order."""
+        return [ANGLE_NAMES.index(a) for a in self.integral]
+
     def integrator_input(self) -> np.ndarray:
         """``C_z`` (n_z, 6) of the controller states ``dz/dt = C_z x`` (the integrated angles)."""
         C = np.zeros((len(self.integral), 6))
-        for i, a in enumerate(self.integral):
-            C[i, ANGLE_NAMES.index(a)] = 1.0
+        C[np.arange(len(self.integral)), self.integral_indices] = 1.0
         return C
 
     @property

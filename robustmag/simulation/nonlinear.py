@@ -255,7 +255,7 @@ def simulate_nonlinear(mission, design, *, orbits: float = 10.0, residual_dipole
         "m0": m0, "m_max": m_max, "sat_mode": sat_mode, "K": np.asarray(loop.gains, dtype=float),
         "phase": loop.phase_index(t_samples).astype(np.int64),
         "dipole_input": loop.gain_input == "dipole", "q": np.asarray(loop.q, dtype=float), "S0": S0,
-        "iz": [("roll", "pitch", "yaw").index(a) for a in loop.integral],
+        "iz": loop.integral_indices,
         "window_step": int(np.ceil(window_start / h - 1e-9)),
         "noise": any(noise_sd), "noise_sd": noise_sd, "noise_seed": noise_seed}
     with np.errstate(all="ignore"):
