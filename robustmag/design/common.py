@@ -49,12 +49,16 @@ class Design:
         Name of the mission the design was made for.
     gain_input : {"torque", "dipole"}
         What the gain commands.
-    schedule : {"orbit", "field"}
+    schedule : {"orbit", "field", "time"}
         What selects the phase gain of a periodic design: ``"orbit"`` the orbit phase from the
         ascending node, ``"field"`` the phase of the measured field in orbit axes,
         ``atan2(b_z / 2, b_x)`` (:func:`~robustmag.model.field.field_phase`; equal to the orbit
-        phase in the aligned dipole field, it follows the real field's drift). Constant designs
-        ignore it.
+        phase in the aligned dipole field, it follows the real field's drift); ``"time"``: the
+        gains are a table over time from the field's epoch (``slots_per_orbit`` slots per
+        orbit; not periodic: a gain computed along the prediction of a real field). Constant
+        designs ignore it.
+    slots_per_orbit : int or None
+        Slots per orbit of a time-scheduled gain table (None for the other schedules).
     integral : tuple of {"roll", "pitch", "yaw"}
         Integrated angles fed back (integral action): the gain then acts on
         ``[x; z]``, ``z_i = int angle_i dt``, and has ``6 + len(integral)`` columns (the extra
@@ -73,9 +77,11 @@ class Design:
     gain_input: str = "torque"
     schedule: str = "orbit"
     integral: tuple = ()
+    slots_per_orbit: int | None = None
 
     def __post_init__(self):
-        from ..model.loop import GAIN_INPUTS, GAIN_SCHEDULES, check_gains, check_integral
+        from ..model.loop import (GAIN_INPUTS, GAIN_SCHEDULES, check_gains, check_integral,
+                                  check_slots)
         integral = check_integral(self.integral)
         object.__setattr__(self, "integral", integral)
         K = check_gains(self.K, "K", 6 + len(integral))
@@ -88,6 +94,13 @@ class Design:
         if self.schedule not in GAIN_SCHEDULES:
             raise InputError(f"schedule: expected one of {GAIN_SCHEDULES}, got {self.schedule!r}",
                              "schedule")
+        if self.schedule != "time" and self.slots_per_orbit is not None:
+            raise InputError(f"slots_per_orbit: only a time-scheduled design (schedule='time') has "
+                             f"slots, got {self.slots_per_orbit!r} with schedule={self.schedule!r}",
+                             "slots_per_orbit")
+        object.__setattr__(self, "slots_per_orbit",
+                           check_slots(self.schedule, K.shape[0] if K.ndim == 3 else 1,
+                                       self.slots_per_orbit))
         q = np.array(self.q, dtype=float)
         if q.shape != (3,) or not np.all(np.isfinite(q)) or np.any(q <= 0):
             raise InputError(f"q: expected three positive weights, got {q.tolist()}", "q")
@@ -108,12 +121,21 @@ class Design:
 
     @property
     def phases(self) -> int:
-        return self.gains.shape[0]
+        """Gain phases per orbit (a time table: its slots per orbit)."""
+        return self.slots_per_orbit if self.schedule == "time" else self.gains.shape[0]
 
     @property
     def periodic(self) -> bool:
-        """Whether the gain is scheduled (N > 1; on the orbit or the field phase: ``schedule``)."""
-        return self.phases > 1
+        """Whether the gain is scheduled (more than one gain; on the orbit or the field phase,
+        or a time table: ``schedule``)."""
+        return self.gains.shape[0] > 1
+
+    @property
+    def time_span_orbits(self) -> float | None:
+        """Orbits from the field's epoch covered by a time-scheduled gain table (else None)."""
+        if self.schedule != "time":
+            return None
+        return self.gains.shape[0] / self.slots_per_orbit
 
     def __repr__(self) -> str:
         shape = "x".join(str(v) for v in self.K.shape)
@@ -148,6 +170,8 @@ class Design:
         p = f", {self.phases} phases" if self.periodic else ""
         g = ", dipole gain" if self.gain_input == "dipole" else ""
         f = ", field-phase" if self.periodic and self.schedule == "field" else ""
+        if self.schedule == "time":
+            p = f", time table {self.time_span_orbits:g} orbits x {self.phases} slots"
         i = ", integral " + "/".join(self.integral) if self.integral else ""
         return f"{self.kind} (q1={q1:g}{v}{p}{f}{g}{i})"
 
@@ -159,7 +183,7 @@ class Design:
                 "gamma_bar_variant": self.gamma_bar_variant, "inertia_kgm2": arr(self.inertia_kgm2),
                 "parameters": _jsonable(self.parameters), "info": _jsonable(self.info),
                 "mission": self.mission, "gain_input": self.gain_input, "schedule": self.schedule,
-                "integral": list(self.integral)}
+                "integral": list(self.integral), "slots_per_orbit": self.slots_per_orbit}
 
     @classmethod
     def from_dict(cls, data: dict) -> "Design":
@@ -168,7 +192,8 @@ class Design:
             raise InputError("design: expected a JSON object with at least 'K' (3x6) and 'q' (3)",
                              "design")
         keys = {"kind", "K", "q", "gamma_bar", "gamma_bar_variant", "inertia_kgm2", "parameters",
-                "info", "mission", "gain_input", "schedule", "integral", "provenance"}
+                "info", "mission", "gain_input", "schedule", "integral", "slots_per_orbit",
+                "provenance"}
         unknown = set(data) - keys
         if unknown:
             raise InputError(f"design: unknown field(s) {sorted(unknown)}", "design")

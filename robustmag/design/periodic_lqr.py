@@ -9,12 +9,21 @@ Here the design model is the true periodic one, from :class:`~robustmag.model.lo
 gain does not depend on the sign of the field's small cross-track component). The periodic
 Riccati equation is solved by the generic kernel :func:`robustmag.periodic.riccati.periodic_lqr`;
 the gain is piecewise constant over ``N`` equal phases from the ascending node (the phase average
-of the optimal gain), selected by the orbit or the field phase (``schedule``). Theory:
-docs/designs.md.
+of the optimal gain), selected by the orbit or the field phase (``schedule``).
+
+Along a field that is not periodic (the mission's IGRF field on its real orbit) the same Riccati
+equation is solved backward along the field's prediction instead: over the span ``[0, D]`` from
+the field's epoch plus a tail of :data:`TAIL_ORBITS` orbits (the horizon closed on itself, so
+the terminal value at ``D + tail`` is the Riccati solution at the start; its influence on the
+gains in the span decays like the squared closed-loop contraction over the tail). The result is a
+**time table** of gains (``schedule="time"``, ``N`` slots per orbit over ``ceil(D / T)`` orbits):
+the time-varying LQR of the real field, which uses the field's true cross-track component
+wherever it is, instead of a periodic gain that assumes the dipole's. Theory: docs/designs.md.
 """
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -23,12 +32,18 @@ from .. import validate
 from ..mission import check_inertia, load_mission
 from ..errors import InputError
 from ..model.allocation import weighted_projection
+from ..model.field import field_for
 from ..model.loop import GAIN_INPUTS, GAIN_SCHEDULES, PeriodicLoop, check_integral, skew
 from ..periodic.riccati import periodic_lqr
 from .common import Design, weight_matrix
 from .lqr import FIELD_SAMPLES, default_lqr_weights
 
 DEFAULT_PHASES = 96
+#: Orbits past the span of a time-table design over which the Riccati equation is also solved
+#: (their gains are dropped: the terminal value's influence on the span decays over them).
+TAIL_ORBITS = 6
+#: Default span [days] of a time-table design: one day of start epochs plus 16 orbits.
+DEFAULT_DAYS = 2.0
 
 
 def default_dipole_weight(mission, R_torque=None) -> np.ndarray:
@@ -62,7 +77,8 @@ def default_integral_weight(mission, integral) -> np.ndarray:
 
 def design_periodic_lqr(mission, *, W=None, R=None, phases: int = DEFAULT_PHASES,
                         inertia=None, gain_input: str = "dipole", q=None,
-                        schedule: str = "orbit", integral=()) -> Design:
+                        schedule: str = "orbit", integral=(), field=None,
+                        days: float | None = None) -> Design:
     """Periodic LQR of the true linearised loop, dipole or projected-torque input (module notes).
 
     Parameters
@@ -100,12 +116,22 @@ def design_periodic_lqr(mission, *, W=None, R=None, phases: int = DEFAULT_PHASES
         with ``dz/dt = angle`` and the gain has ``6 + len(integral)`` columns. A constant
         disturbance torque (the holding torque of the products of inertia) then leaves no orbit
         mean on these angles.
+    field : object, optional
+        Field model of the design (``period_s`` and ``__call__(t) -> (..., 3)`` [T] in orbit
+        axes, times from its epoch); default the mission's (``[field] model``: the periodic
+        dipole of the default missions, IGRF along the real orbit for
+        ``load_mission(name, field="igrf")``). A periodic field gives a periodic design; a field
+        that is not periodic gives a **time table** (module notes; ``schedule="time"``).
+    days : float, optional
+        Span [days from the field's epoch] of a time table (default :data:`DEFAULT_DAYS`: runs
+        started within one day and lasting 16 orbits); only for a field that is not periodic.
 
     Returns
     -------
     Design
         ``kind="periodic-lqr"``, ``K`` (N, 3, nx) with ``m = -K_k x`` (dipole input) or
-        ``T = -Gamma(q, b) K_k x`` (torque input), ``q`` (unused by a dipole gain). ``info`` holds the closed-loop
+        ``T = -Gamma(q, b) K_k x`` (torque input), ``q`` (unused by a dipole gain); a time
+        table has ``N * ceil(days / T)`` gains and ``slots_per_orbit = N``. ``info`` holds the closed-loop
         characteristic exponents of the piecewise-constant loop (in units of w0), its spectral
         radius, the Riccati iteration (periods, convergence) and the synthesis time.
     """
@@ -138,8 +164,24 @@ def design_periodic_lqr(mission, *, W=None, R=None, phases: int = DEFAULT_PHASES
         R = default_dipole_weight(mission)
     else:
         R = weight_matrix(default_lqr_weights(mission).R, 3, "R", positive=True)
+    fld = field_for(mission) if field is None else field
+    if not (callable(fld) and hasattr(fld, "period_s")):
+        raise InputError("field: expected a field model with period_s [s] and __call__(t) -> "
+                         f"(..., 3) [T] in orbit axes, got {type(fld).__name__}", "field")
+    periodic_field = bool(getattr(fld, "periodic", True))
+    if periodic_field and days is not None:
+        raise InputError(f"days: a span applies only to a field that is not periodic (a time "
+                         f"table); the design field {type(fld).__name__} is periodic: drop days",
+                         "days")
+    if not periodic_field:
+        if schedule != "orbit":
+            raise InputError(f"schedule: along a field that is not periodic the gain is a time "
+                             f"table; schedule={schedule!r} does not apply: drop it", "schedule")
+        days = validate.number(DEFAULT_DAYS if days is None else days, "days", positive=True,
+                               unit="days")
+        span = int(math.ceil(days * 86400.0 / fld.period_s - 1e-9))
     loop = PeriodicLoop(mission, np.zeros((3, nx)), gain_input=gain_input, q=qq, inertias=J,
-                        integral=integral)
+                        integral=integral, field=fld)
     w0 = mission.orbit.rate_rad_s
     # the Riccati equation is solved for x' = S x with the angle integrals in [rad / w0] (an
     # integral in [rad s] is ~1/w0 times an angle and would make X badly scaled)
@@ -157,17 +199,31 @@ def design_periodic_lqr(mission, *, W=None, R=None, phases: int = DEFAULT_PHASES
     t0 = time.perf_counter()
     # periodic convergence to 1e-9 relative (the gains are wanted to rtol = 1e-6; the backward
     # sweeps of a stiff design, e.g. with integral action, have a rounding floor near 1e-10)
-    res = periodic_lqr(A, b_m, Ws, R, loop.period_s, phases=phases, rtol=1e-6, tol=1e-9,
-                       vectorized=True)
+    orbits = 1 if periodic_field else span + TAIL_ORBITS
+    res = periodic_lqr(A, b_m, Ws, R, orbits * loop.period_s, phases=orbits * phases,
+                       rtol=1e-6, tol=1e-9, vectorized=True)
     dt = time.perf_counter() - t0
     K = res.K * sc
+    extra = {}
+    if not periodic_field:
+        K = K[:span * phases]
+        schedule = "time"
+        extra = {"slots_per_orbit": phases}
     parameters = {"W": W, "R": R, "phases": phases, "W_source": W_src, "R_source": R_src,
                   "gain_input": gain_input, "schedule": schedule, "integral": list(integral),
                   "gain": "phase average of R^-1 B_u(t)' X(t)"}
     info = {"synthesis_time_s": dt, "riccati_periods": res.periods,
-            "riccati_convergence": res.convergence, "rho_nominal": res.spectral_radius,
-            "exponents_re_w0": (res.exponents.real / w0).tolist(),
-            "exponents_im_w0": (res.exponents.imag / w0).tolist()}
+            "riccati_convergence": res.convergence}
+    if periodic_field:
+        info.update({"rho_nominal": res.spectral_radius,
+                     "exponents_re_w0": (res.exponents.real / w0).tolist(),
+                     "exponents_im_w0": (res.exponents.imag / w0).tolist()})
+    else:
+        parameters.update({"days": days, "span_orbits": span, "tail_orbits": TAIL_ORBITS,
+                           "field": (fld.to_dict() if hasattr(fld, "to_dict")
+                                     else {"model": type(fld).__name__})})
+        info["note"] = ("time table along the design field (not periodic): no Floquet "
+                        "multipliers; bound the loop with rm.joint_spectral_radius")
     return Design(K=K, q=qq, kind="periodic-lqr", inertia_kgm2=J, parameters=parameters,
                   info=info, mission=mission.name, gain_input=gain_input, schedule=schedule,
-                  integral=integral)
+                  integral=integral, **extra)

@@ -15,6 +15,12 @@
   ``phi = atan2(b_z / 2, b_x)`` (:func:`~robustmag.model.field.field_phase`), and
   ``K(t) = K_k`` while ``phi(t)`` is in ``[2 pi k / N, 2 pi (k + 1) / N)`` -- the same gain at
   every time in the aligned dipole field from its node, the field's own phase in the real one;
+  with ``schedule="time"`` the gains are a **table over time** from the field's epoch, not
+  periodic: ``M`` slots of ``T / N`` each (``N`` = ``slots_per_orbit``), ``K(t) = K_k`` on
+  ``[k T / N, (k + 1) T / N)`` for ``0 <= k < M`` (a gain computed along a real field's
+  prediction, :func:`~robustmag.design.periodic_lqr.design_periodic_lqr`); such a loop has no
+  Floquet multipliers or periodic steady state (its certificate is the joint spectral radius of
+  its one-orbit maps) and a time outside the table is an error;
 * ``m0 x b`` the residual-dipole torque and ``T_hold`` the **holding torque**: the constant
   torque that holds the orbit-frame attitude of a satellite with products of inertia
   (``w0^2 [4 J23, -3 J13, -J12]``, :func:`robustmag.model.dynamics.holding_torque`); with no
@@ -51,10 +57,10 @@ from .loop_sampled import SampledDataMixin, sample_count, skew
 
 __all__ = ["ANGLE_NAMES", "DEFAULT_METHOD", "DEFAULT_RTOL", "GAIN_INPUTS", "GAIN_SCHEDULES",
            "PeriodicLoop", "check_gains", "check_integral", "gain_of", "residual_dipole",
-           "sample_count", "skew"]
+           "check_slots", "sample_count", "skew"]
 
 GAIN_INPUTS = ("torque", "dipole")
-GAIN_SCHEDULES = ("orbit", "field")
+GAIN_SCHEDULES = ("orbit", "field", "time")
 ANGLE_NAMES = ("roll", "pitch", "yaw")
 _MAX_FAST_STEPS = 8192          # segments per orbit beyond which a fast loop gets one fixed evaluation          # memory of the exact sampled-data maps per chunk of inertias
 DEFAULT_RTOL = 1e-6
@@ -128,6 +134,20 @@ def check_gains(gains, name: str = "gains", states: int = 6) -> np.ndarray:
         raise InputError(f"{name}: expected finite entries, got {K[tuple(bad)]} at index "
                          f"{tuple(int(i) for i in bad)}", name)
     return K
+
+
+def check_slots(schedule, rows: int, slots_per_orbit):
+    """``slots_per_orbit`` of a time-scheduled gain table of ``rows`` gains (None otherwise)."""
+    if schedule != "time":
+        return None
+    if slots_per_orbit is None or isinstance(slots_per_orbit, bool) or not isinstance(
+            slots_per_orbit, (int, np.integer)) or slots_per_orbit < 1:
+        raise InputError(f"slots_per_orbit: a time-scheduled gain (schedule='time') needs its "
+                         f"slots per orbit, an int >= 1, got {slots_per_orbit!r}", "slots_per_orbit")
+    if rows < int(slots_per_orbit):
+        raise InputError(f"gains: a time-scheduled gain needs at least one orbit of slots "
+                         f"({slots_per_orbit}), got {rows}", "gains")
+    return int(slots_per_orbit)
 
 
 def residual_dipole(mission, value) -> np.ndarray:
@@ -215,9 +235,12 @@ class PeriodicLoop(SampledDataMixin):
         Residual dipole [A m^2]: None -> the mission's; 0 switches it off.
     holding_torque : bool
         Include the holding torque of the products of inertia (as the disturbance ``-T_hold``).
-    schedule : {"orbit", "field"}, optional
+    schedule : {"orbit", "field", "time"}, optional
         What selects the phase gain of a periodic gain (module notes); default the design's
         (``"orbit"`` for a bare array).
+    slots_per_orbit : int, optional
+        ``schedule="time"``: gain slots per orbit ``N`` (slot ``k`` on ``[k T / N, (k + 1) T / N)``
+        from the field's epoch); default the design's.
     integral : sequence of {"roll", "pitch", "yaw"}, optional
         Integrated angles of the controller (module notes, "Controller states"); default the
         design's (none for a bare array). The gains then have ``6 + len(integral)`` columns.
@@ -225,7 +248,7 @@ class PeriodicLoop(SampledDataMixin):
 
     def __init__(self, mission, design, *, q=None, gain_input=None, field=None, inertias=None,
                  residual_dipole_Am2=None, holding_torque: bool = True, schedule=None,
-                 integral=None):
+                 integral=None, slots_per_orbit=None):
         from ..mission import Mission, load_mission
         if not isinstance(mission, Mission):
             mission = load_mission(mission)
@@ -243,6 +266,8 @@ class PeriodicLoop(SampledDataMixin):
             raise InputError(f"schedule: expected one of {GAIN_SCHEDULES}, got {self.schedule!r}",
                              "schedule")
         self.gains.setflags(write=False)
+        self.slots_per_orbit = check_slots(self.schedule, K.shape[0], getattr(
+            design, "slots_per_orbit", None) if slots_per_orbit is None else slots_per_orbit)
         self.field = DipoleField.from_mission(mission) if field is None else field
         if not (callable(self.field) and hasattr(self.field, "period_s")):
             raise InputError("field: expected a field model with period_s and __call__(t) -> (..., 3) "
@@ -304,12 +329,31 @@ class PeriodicLoop(SampledDataMixin):
 
     @property
     def phases(self) -> int:
-        """Number N of gain phases per orbit (1: constant gain)."""
-        return self.gains.shape[0]
+        """Number N of gain phases per orbit (1: constant gain; a time table: its slots per
+        orbit, so that integration steps never straddle a gain switch)."""
+        return self.slots_per_orbit if self.time_scheduled else self.gains.shape[0]
 
     @property
     def periodic(self) -> bool:
-        return self.phases > 1
+        """Whether the gain varies with time (periodic phases, or a time table)."""
+        return self.gains.shape[0] > 1
+
+    @property
+    def time_scheduled(self) -> bool:
+        """Whether the gains are a table over time from the field's epoch (module notes)."""
+        return self.schedule == "time"
+
+    @property
+    def periodic_loop(self) -> bool:
+        """Whether the loop is periodic with the orbit: a periodic field and no time table."""
+        return bool(getattr(self.field, "periodic", True)) and not self.time_scheduled
+
+    def time_span_s(self) -> tuple:
+        """``(start, end)`` [s from the field's epoch] covered by the gain table
+        (``(-inf, inf)`` unless time-scheduled)."""
+        if not self.time_scheduled:
+            return (-math.inf, math.inf)
+        return (0.0, self.gains.shape[0] * self.period_s / self.slots_per_orbit)
 
     @property
     def field_scheduled(self) -> bool:
@@ -341,7 +385,8 @@ class PeriodicLoop(SampledDataMixin):
     def with_inertias(self, inertias) -> "PeriodicLoop":
         """The same loop for other inertia(s)."""
         out = PeriodicLoop(self.mission, self, field=self.field, inertias=inertias,
-                           integral=self.integral,
+                           integral=self.integral, schedule=self.schedule,
+                           slots_per_orbit=self.slots_per_orbit,
                            residual_dipole_Am2=self.residual_dipole_Am2,
                            holding_torque=self.include_holding_torque)._labelled(self.label)
         out._cache = self._cache
@@ -355,6 +400,9 @@ class PeriodicLoop(SampledDataMixin):
         kind = f"periodic gain, {self.phases} phases" if self.periodic else "constant gain"
         if self.field_scheduled:
             kind += " on the field phase"
+        if self.time_scheduled:
+            kind = (f"gain table over {self.time_span_s()[1] / self.period_s:g} orbits "
+                    f"({self.slots_per_orbit} slots per orbit)")
         if self.integral:
             kind += ", integral of " + "/".join(self.integral)
         return (f"PeriodicLoop(mission={self.mission.name!r}, {self.label!r}, {kind}, "
@@ -365,8 +413,10 @@ class PeriodicLoop(SampledDataMixin):
     def describe(self) -> dict:
         """JSON-serialisable description (recorded in results)."""
         fd = self.field.to_dict() if hasattr(self.field, "to_dict") else {"model": repr(self.field)}
+        span = ({"slots_per_orbit": self.slots_per_orbit, "slots": int(self.gains.shape[0]),
+                 "span_s": self.time_span_s()[1]} if self.time_scheduled else {})
         return {"design": self.label, "phases": self.phases, "gain_input": self.gain_input,
-                "schedule": self.schedule, "integral": list(self.integral),
+                "schedule": self.schedule, **span, "integral": list(self.integral),
                 "q": self.q.tolist(), "field": fd, "inertias": self.n,
                 "residual_dipole_Am2": self.residual_dipole_Am2.tolist(),
                 "holding_torque": self.include_holding_torque}
@@ -375,8 +425,22 @@ class PeriodicLoop(SampledDataMixin):
     def phase_index(self, t, *, right: bool = False) -> np.ndarray:
         """Gain phase ``k`` active at times ``t`` [s] (``right=True``: the phase of ``[t - 0, t)``,
         for the end point of an interval). The field schedule reads the loop's field at ``t``."""
-        if self.phases == 1:
+        if self.gains.shape[0] == 1:
             return np.zeros(np.shape(t), dtype=int)
+        if self.time_scheduled:
+            s = np.asarray(t, dtype=float) / self.period_s * self.slots_per_orbit
+            k = np.ceil(s - 1e-9) - 1 if right else np.floor(s + 1e-9)
+            M = self.gains.shape[0]
+            bad = (k < 0) | (s > M + 1e-9)           # the table's end point is its last slot's
+            k = np.minimum(k, M - 1)
+            if np.any(bad):
+                tb = float(np.asarray(t, dtype=float).ravel()[np.argmax(np.ravel(bad))])
+                a, b = self.time_span_s()
+                raise InputError(f"t: {tb:.6g} s from the field's epoch is outside the time-"
+                                 f"scheduled gain's table [{a:g}, {b:.6g}] s ({M} slots of "
+                                 f"{self.period_s / self.slots_per_orbit:.6g} s); design the gain "
+                                 "over a longer span (days=) or start the run earlier", "t")
+            return k.astype(int)
         if self.schedule == "field":
             s = field_phase(self.field(t)) / (2 * np.pi) * self.phases
         else:
@@ -436,7 +500,14 @@ class PeriodicLoop(SampledDataMixin):
         return np.cross(u, b), u
 
     def require_periodic_field(self, what: str) -> None:
-        """Raise :class:`InputError` if the loop's field is not periodic (``field.periodic``)."""
+        """Raise :class:`InputError` if the loop's field is not periodic (``field.periodic``) or
+        its gain is a time table (not periodic either)."""
+        if self.time_scheduled:
+            raise InputError(
+                f"{what} need a periodic loop, but this gain is a table over time "
+                f"({self.gains.shape[0]} slots from the field's epoch, schedule='time'): bound "
+                "the loop with rm.joint_spectral_radius, or simulate it (rm.simulate, "
+                "rm.monte_carlo)", "design")
         if not getattr(self.field, "periodic", True):
             raise InputError(
                 f"{what} need a periodic field, but this loop's field is "

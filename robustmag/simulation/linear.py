@@ -171,10 +171,10 @@ def simulate_linear(mission, design, *, orbits: float = 10.0, residual_dipole_Am
     nx = loop.nx                       # 6, plus the controller's integrators (start at 0)
     X = np.zeros((loop.n, nx))
     X[:, :6] = x0
-    closed_form = is_dipole(loop.field) and t0 == 0.0
+    closed_form = is_dipole(loop.field) and t0 == 0.0 and loop.periodic_loop
     hist = None
     if method == "rk4" and not closed_form:
-        route = "tabulated, maps of one orbit" if is_periodic(loop.field) and not saturation \
+        route = "tabulated, maps of one orbit" if loop.periodic_loop and not saturation \
             else "tabulated, state steps"
         xs, hist = _rk4_tabulated(loop, X, t0, h, steps_per_orbit, n_steps, every,
                                   (mt.m_max_Am2, mt.saturation) if saturation else None)
@@ -291,7 +291,7 @@ def _phase_grid(loop, steps_per_orbit, output_per_orbit):
 def _table_times(loop, h, n_per, n_steps, t0, saturation):
     """RK4 nodes [s from the field's epoch] of the tabulated routes: one orbit (periodic field,
     no saturation) or the whole horizon."""
-    n_tab = n_per if is_periodic(loop.field) and not saturation else n_steps
+    n_tab = n_per if loop.periodic_loop and not saturation else n_steps
     t_nodes = np.arange(2 * n_tab + 1) * (h / 2)
     return t_nodes + t0 if t0 != 0.0 else t_nodes
 
@@ -326,7 +326,7 @@ def _rk4_tabulated(loop, X, t0, h, n_per, n_steps, every, sat):
     (:func:`~robustmag.simulation.linear_tabulated.rk4_steps`). Returns the histories
     (batch, n_t, nx) and a function of them giving ``(t_mr, m, t_d)`` at the outputs.
     """
-    cyclic = is_periodic(loop.field) and sat is None
+    cyclic = loop.periodic_loop and sat is None
     n_tab = n_per if cyclic else n_steps
     b = tabulate(loop.field, _table_times(loop, h, n_per, n_steps, t0, sat is not None))
     phase = loop.phase_index(t0 + (np.arange(n_tab) + 0.5) * h)
@@ -412,6 +412,8 @@ def steady_state(mission, design, *, residual_dipole_Am2=None, inertia=None,
     steps_per_orbit = validate.count(steps_per_orbit, "steps_per_orbit", 10)
     holding_torque = _holding(holding_torque, bias)
     loop = linear_loop(mission, design, inertia, residual_dipole_Am2, holding_torque)
+    if loop.time_scheduled:
+        loop.require_periodic_field("Periodic steady states")
     if not is_periodic(loop.field):
         raise InputError("design: the loop's field is not periodic (periodic = False), so the "
                          "loop has no periodic steady state; simulate it instead "

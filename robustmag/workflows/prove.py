@@ -231,6 +231,7 @@ class SatelliteFamily:
             raise InputError(f"design: the proof covers static state feedback (6 states); this "
                              f"design feeds back the integrals of {list(self.loop.integral)}: "
                              "certify it with rm.certify (vertices, samples, search)", "design")
+        self.loop.require_periodic_field("Proofs over the box")
         if not hasattr(self.loop.field, "harmonics"):
             raise InputError("field: the proof needs the exact sampled-data maps of a field with "
                              "harmonics (the mission's dipole field)", "field")
