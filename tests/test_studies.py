@@ -90,11 +90,12 @@ def test_real_field_study_quick(tmp_path):
     names = [r["design"] for r in res["summary"]]
     assert names[:4] == ["thesis LQR (q1=13)", "goce-tuned", "periodic LQR",
                          "periodic LQR, torque input, field-phase"]
-    assert names[4].startswith("robust periodic LMI") and len(names) == 5
+    assert names[4].startswith("robust periodic LMI") and len(names) == 6
+    assert names[5] == "LQR along the field (time table)"
     assert len(res["field_error"]) == 16                      # the orbits of one day
     assert all(0.9 < r["RMS |b| ratio"] < 1.1 for r in res["field_error"])
     mc = [r for r in res["monte_carlo"] if r.get("box runs")]
-    assert len(mc) == 10 and {r["field"] for r in mc} == {"IGRF-14", "dipole"}
+    assert len(mc) == 12 and {r["field"] for r in mc} == {"IGRF-14", "dipole"}
     assert all(r["box runs"] == 34 and 0 <= r["tumbled"] <= 34 for r in mc)
     floor = res["performance_bound"]["max_angle_deg"]
     assert 0 < floor < 1 and res["monte_carlo"][-1]["worst roll [deg]"] == floor
@@ -105,6 +106,11 @@ def test_real_field_study_quick(tmp_path):
     assert inp["quick"] and inp["monte_carlo"]["seed"] == 0 and inp["monte_carlo"]["epochs"] == 1
     assert inp["designs"][names[4]]["objective"] == "hinf"
     assert inp["designs"][names[3]]["schedule"] == "field"
+    # the time table covers the Monte Carlo runs and the JSR windows; its certificates are its
+    # twin's (the same recipe along each periodic field)
+    assert inp["designs"][names[5]]["days"] >= 5 * 5370.0 / 86400.0
+    assert "twin" in inp["designs"][names[5]]
+    assert {r["design"]: r["JSR verdict"] for r in res["certificates"]}[names[5]] == "stable"
 
 
 @pytest.mark.parametrize("kw, field", [({"orbits": 3.0}, "orbits"), ({"days": 0.01}, "days"),

@@ -201,7 +201,7 @@ def design_periodic_lqr(mission, *, W=None, R=None, phases: int = DEFAULT_PHASES
     # sweeps of a stiff design, e.g. with integral action, have a rounding floor near 1e-10)
     orbits = 1 if periodic_field else span + TAIL_ORBITS
     res = periodic_lqr(A, b_m, Ws, R, orbits * loop.period_s, phases=orbits * phases,
-                       rtol=1e-6, tol=1e-9, vectorized=True)
+                       rtol=1e-6, tol=1e-9, vectorized=True, closed_loop=periodic_field)
     dt = time.perf_counter() - t0
     K = res.K * sc
     extra = {}

@@ -263,7 +263,7 @@ def _iterate(G, X_end, n, tol, max_periods):
 
 def periodic_lqr(a, b, q, r, period, *, phases=1, quad_nodes=5, rtol=1e-8, tol=1e-12,
                  substeps=None, max_substeps=256, max_periods=500, vectorized=None,
-                 rtol_floquet=1e-8) -> PeriodicLQRResult:
+                 rtol_floquet=1e-8, closed_loop: bool = True) -> PeriodicLQRResult:
     """Periodic LQR: stabilising periodic Riccati solution and piecewise-constant gains.
 
     Parameters
@@ -301,6 +301,10 @@ def periodic_lqr(a, b, q, r, period, *, phases=1, quad_nodes=5, rtol=1e-8, tol=1
         Whether the callables accept an array of times (as in :mod:`.floquet`); None detects it.
     rtol_floquet : float, optional
         ``rtol`` of the closed-loop Floquet multipliers.
+    closed_loop : bool, optional
+        Compute the closed loop's Floquet multipliers (False: ``exponents`` and ``multipliers``
+        empty, ``spectral_radius`` NaN -- e.g. when the "period" is a long horizon of a system
+        that is not periodic, whose gains alone are wanted).
 
     Returns
     -------
@@ -323,6 +327,9 @@ def periodic_lqr(a, b, q, r, period, *, phases=1, quad_nodes=5, rtol=1e-8, tol=1
     rtol = _check_tol(rtol, "rtol", lo=1e-13)
     max_substeps = _check_int(max_substeps, "max_substeps")
     rtol_floquet = _check_tol(rtol_floquet, "rtol_floquet", lo=1e-14)
+    if not isinstance(closed_loop, (bool, np.bool_)):
+        raise InputError(f"expected closed_loop to be True or False, got {closed_loop!r}",
+                         field="closed_loop")
     sa = _Sampler(a, "a", vectorized if callable(a) else None)
     n = _unbatched(sa, "a", None)[0]
     if sa.shape != (n, n):
@@ -426,6 +433,11 @@ def periodic_lqr(a, b, q, r, period, *, phases=1, quad_nodes=5, rtol=1e-8, tol=1
             return sa.scalar(t) - sb.scalar(t) @ Kt
         return sa(t) - sb(t) @ Kt
 
+    if not closed_loop:
+        return PeriodicLQRResult(times=times, X=X, K=K, exponents=np.empty(0, dtype=complex),
+                                 multipliers=np.empty(0, dtype=complex),
+                                 spectral_radius=math.nan, period=period, periods=periods,
+                                 convergence=change, solution=solution)
     mu, info = floquet_multipliers(closed, period, method="magnus6", segments=phases,
                                    rtol=rtol_floquet, vectorized=True, return_info=True)
     with np.errstate(divide="ignore"):

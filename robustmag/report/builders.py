@@ -605,7 +605,12 @@ def real_field_report(res: dict, mission, folder, *, command=None) -> Report:
         f"any sequence of the {jsr_in['days']:g} day(s) of orbit maps at each evaluated inertia; "
         "a lower bound at or above 1 proves that some sequence of them does not decay (not "
         "necessarily the real one).",
-        "**Monte Carlo** — IGRF-14 and the dipole, nonlinear plant: samples, not certificates."])
+        "**Monte Carlo** — IGRF-14 and the dipole, nonlinear plant: samples, not certificates."]
+        + [f"**{name}** — a gain table over time along IGRF-14 (not periodic: no Floquet "
+           "certificate of its own). Its dipole and family columns certify the same recipe along "
+           "each periodic field (the controller computes its gain along the field it predicts), "
+           "and its dipole Monte Carlo flies that twin; its JSR and IGRF-14 Monte Carlo are of "
+           "the table itself." for name, opts in inp["designs"].items() if "twin" in opts])
 
     # ---- the bound
     bound_rows = []

@@ -55,6 +55,12 @@ FIELD_SAMPLES = 360
 #: The reduced settings of ``quick=True`` (a smoke test, not a result).
 QUICK = {"samples": 2, "epochs": 1, "orbits": 5.0, "jsr_days": 0.25, "jsr_vertices": 2,
          "family_members": 3, "lmi_vertices": "nominal", "plqr_phases": 24}
+#: The LQR along the field the controller predicts (``design_periodic_lqr`` with the study's
+#: field): torque input through the weighted projection (q = 1), ``phases`` slots per orbit,
+#: the scale-aware Bryson weights with the angle and rate weights of each axis multiplied by
+#: ``axis_weights`` and the input weight by ``R_scale``; ``integral``: integrated angles.
+FIELD_LQR = {"gain_input": "torque", "phases": 48, "axis_weights": (30.0, 1.0, 1.0),
+             "R_scale": 1.0, "integral": ()}
 FIELDS = ("igrf", "dipole")
 FIELD_NAMES = {"igrf": "IGRF-14", "dipole": "package dipole"}
 
@@ -98,14 +104,39 @@ def field_error(mission, days: float = 1.0, samples: int = FIELD_SAMPLES) -> dic
             "direction_max_deg": np.max(ang, axis=1), "igrf_rms_T": rms_i}
 
 
-def designs_to_study(mission, *, quick: bool = False) -> dict:
-    """``{name: (make, settings)}``: the five designs of the study, built by ``make()``.
+def field_lqr_weights(mission, settings=None) -> tuple:
+    """``(W, R)`` of :data:`FIELD_LQR` (or ``settings``) for ``mission``."""
+    from ..design.lqr import default_lqr_weights
+    st = dict(FIELD_LQR if settings is None else settings)
+    w = default_lqr_weights(mission)
+    W = np.asarray(w.W, dtype=float)
+    W = np.diag(W) if W.ndim == 1 else W
+    f = np.tile(np.asarray(st["axis_weights"], dtype=float), 2)
+    W = W * np.sqrt(f[:, None] * f[None, :])
+    R = np.asarray(w.R, dtype=float) * float(st["R_scale"])
+    return W, R
+
+
+def field_lqr(mission, field=None, days=None, settings=None):
+    """The LQR along ``field`` (:data:`FIELD_LQR`): a time table along a real field, the periodic
+    design along a periodic one (the same recipe: its twin in the package's dipole)."""
+    st = dict(FIELD_LQR if settings is None else settings)
+    W, R = field_lqr_weights(mission, st)
+    return design_periodic_lqr(mission, W=W, R=R, gain_input=st["gain_input"],
+                               phases=st["phases"], integral=tuple(st["integral"]), field=field,
+                               days=days)
+
+
+def designs_to_study(mission, *, quick: bool = False, field=None, days=None) -> dict:
+    """``{name: (make, settings)}``: the designs of the study, built by ``make()``.
 
     The thesis's LQR (``design_lqr(mission, q=(13, 1, 1))``), the shipped ``goce-tuned``, the
     periodic LQR (``design_periodic_lqr(mission)``; and with the projected torque as input,
     scheduled on the measured field phase) and the robust periodic LMI
     (:data:`LMI_SETTINGS`; with ``quick`` at the nominal inertia only, which is fast but not
-    robust over the box).
+    robust over the box). With a ``field`` that is not periodic, also the LQR along that field
+    (:func:`field_lqr`, a time table over ``days`` from its epoch), whose twin in a periodic
+    field is the same recipe along that field.
     """
     from ..design.lmi import design_lmi      # cvxpy: imported when the study runs
 
@@ -115,7 +146,7 @@ def designs_to_study(mission, *, quick: bool = False) -> dict:
     ph = QUICK["plqr_phases"] if quick else 96
     lmi_name = (f"robust periodic LMI ({lmi['objective']}, {lmi['phases']} phases"
                 + (", nominal only" if quick else "") + ")")
-    return {
+    out = {
         "thesis LQR (q1=13)": (lambda: design_lqr(mission, q=(13.0, 1.0, 1.0)),
                                {"call": "design_lqr", "q": [13.0, 1.0, 1.0]}),
         "goce-tuned": (lambda: load_design("goce-tuned"), {"call": "load_design('goce-tuned')"}),
@@ -127,6 +158,13 @@ def designs_to_study(mission, *, quick: bool = False) -> dict:
              "phases": ph}),
         lmi_name: (lambda: design_lmi(mission, **lmi), {"call": "design_lmi", **lmi}),
     }
+    if field is not None:
+        st = dict(FIELD_LQR, phases=ph if quick else FIELD_LQR["phases"])
+        out["LQR along the field (time table)"] = (
+            lambda: field_lqr(mission, field, days, st),
+            {"call": "design_periodic_lqr along the field", **st, "days": days,
+             "twin": "the same recipe along each periodic field (dipole, family members)"})
+    return out
 
 
 def amplitude_stats(mc, skip_orbits: int = SKIP_ORBITS) -> dict:
@@ -176,10 +214,17 @@ def _vertex_certificate(mission, design, field) -> dict:
             "field": field.to_dict() if field is not None else "mission dipole"}
 
 
-def _family_row(mission, design, members) -> dict:
-    """Certificates in the package's dipole and in every family member (worst over members)."""
-    dip = _vertex_certificate(mission, design, None)
-    fam = [_vertex_certificate(mission, design, F) for F in members]
+def _family_row(mission, design, members, twin=None) -> dict:
+    """Certificates in the package's dipole and in every family member (worst over members).
+
+    ``twin(field)``: for a time table (not periodic, no Floquet certificate), the same recipe's
+    periodic design along each of these fields, certified in it."""
+    if twin is not None:
+        dip = _vertex_certificate(mission, twin(None), None)
+        fam = [_vertex_certificate(mission, twin(F), F) for F in members]
+    else:
+        dip = _vertex_certificate(mission, design, None)
+        fam = [_vertex_certificate(mission, design, F) for F in members]
     k = int(np.argmax([f["worst_vertex_rho"] for f in fam]))
     verdicts = [f["verdict"] for f in fam]
     verdict = ("stable" if all(v == "stable" for v in verdicts)
@@ -260,7 +305,10 @@ def compute(mission="goce", *, quick: bool = False, samples: int = 500, orbits: 
         n_members = QUICK["family_members"]
     igrf, dipole = field_for(mission, "igrf"), field_for(mission, "dipole")
     timings = {}
-    makers = designs_to_study(mission, quick=quick)
+    # a time table must cover every Monte Carlo run (starts over one day) and the JSR windows
+    T_day = mission.orbit.period_s / 86400.0
+    span = max((epochs - 1) / epochs + orbits * T_day, jsr_days + T_day) + 0.01
+    makers = designs_to_study(mission, quick=quick, field=igrf, days=span)
     bar = tqdm(total=1 + 5 * len(makers), desc="real-field study", unit="step",
                disable=not progress, leave=False)
 
@@ -292,7 +340,17 @@ def compute(mission="goce", *, quick: bool = False, samples: int = 500, orbits: 
         step(f"{name}: design", t0)
         t0 = time.perf_counter()
         bar.set_postfix_str(f"{name}: certificates", refresh=False)
-        certs[name] = _family_row(mission, d, members)
+        twin = None
+        if d.schedule == "time":
+            st = {k: opts[k] for k in FIELD_LQR}
+
+            made = {}
+
+            def twin(F, st=st, made=made):
+                if id(F) not in made:
+                    made[id(F)] = (F, field_lqr(mission, F, None, st))
+                return made[id(F)][1]
+        certs[name] = _family_row(mission, d, members, twin)
         step(f"{name}: certificates", t0)
         t0 = time.perf_counter()
         bar.set_postfix_str(f"{name}: joint spectral radius", refresh=False)
@@ -302,7 +360,10 @@ def compute(mission="goce", *, quick: bool = False, samples: int = 500, orbits: 
         for key in FIELDS:
             t0 = time.perf_counter()
             bar.set_postfix_str(f"{name}: Monte Carlo ({FIELD_NAMES[key]})", refresh=False)
-            mc = monte_carlo(mission, d, samples=samples, orbits=orbits, seed=seed,
+            # a time table along IGRF-14 flies in IGRF-14; in the dipole its twin (the same
+            # recipe along the dipole) flies
+            d_mc = twin(None) if (twin is not None and key == "dipole") else d
+            mc = monte_carlo(mission, d_mc, samples=samples, orbits=orbits, seed=seed,
                              model="nonlinear", epochs=epochs, scheduler=None,
                              field=igrf if key == "igrf" else dipole, progress=progress)
             mcs[name][key] = amplitude_stats(mc)

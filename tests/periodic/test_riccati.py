@@ -153,6 +153,13 @@ def test_closed_loop_with_piecewise_gain_is_stable():
     assert np.isclose(np.max(np.abs(mu)), res.spectral_radius, rtol=1e-6)
     assert np.allclose(np.exp(res.exponents * T), res.multipliers, rtol=1e-8)
 
+    # without the closed-loop multipliers: the same gains, no spectrum
+    bare = periodic_lqr(_ap, _bp, Q0, R0, T, phases=16, closed_loop=False)
+    assert np.array_equal(bare.K, res.K) and np.array_equal(bare.X, res.X)
+    assert np.isnan(bare.spectral_radius) and bare.multipliers.size == 0
+    with pytest.raises(InputError, match="closed_loop"):
+        periodic_lqr(_ap, _bp, Q0, R0, T, phases=16, closed_loop="no")
+
 
 def test_bad_inputs_raise_clear_errors():
     with pytest.raises(InputError, match="positive definite"):
