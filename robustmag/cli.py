@@ -200,7 +200,7 @@ def cmd_design(args) -> int:
         with _progress(1, "periodic Riccati") as bar:
             design = design_periodic_lqr(mission, W=W, R=R, phases=args.phases,
                                          gain_input=args.gain_input, q=q, schedule=args.schedule,
-                                         integral=tuple(args.integral or ()))
+                                         integral=tuple(args.integral or ()), days=args.days)
             bar.step("done")
     else:
         from .design.lmi import design_lmi
@@ -512,6 +512,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "the measured field, atan2(b_z/2, b_x)")
     d.add_argument("--integral", nargs="+", choices=("roll", "pitch", "yaw"), metavar="ANGLE",
                    help="feed back the integrals of these angles (roll, pitch, yaw)")
+    d.add_argument("--days", type=_positive_float, default=None, metavar="D",
+                   help="mission field not periodic (IGRF): span of the gain table [days]")
     d.add_argument("--W", type=_nonneg_float, nargs=6, metavar="W",
                    help="diagonal state weights (default: Bryson's rule from the mission)")
     d.add_argument("--R", type=_positive_float, nargs=3, metavar="R",

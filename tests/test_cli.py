@@ -158,6 +158,10 @@ def test_design_periodic_lqr(capsys, tmp_path):
     assert_one_line_error(err, "projection weights of a torque gain")
     code, _, err = cli(capsys, "design", "periodic-lqr", "goce", "--schedule", "sun", "-o", out)
     assert code == 2 and "invalid choice" in err
+    # a gain table's span: only along a field that is not periodic (GOCE's file: the dipole)
+    code, _, err = cli(capsys, "design", "periodic-lqr", "goce", "--days", "1", "-o", out)
+    assert code != 0
+    assert_one_line_error(err, "days")
     code, _, err = cli(capsys, "design", "lmi", "goce", "--schedule", "field", "-o", out)
     assert code == 2
     assert_one_line_error(err, "constant")
