@@ -214,6 +214,19 @@ def _vertex_certificate(mission, design, field) -> dict:
             "field": field.to_dict() if field is not None else "mission dipole"}
 
 
+def _twin(mission, opts):
+    """``twin(field)``: the recipe ``opts`` of a time table along a periodic field (None: the
+    mission's dipole), made once per field."""
+    st = {k: opts[k] for k in FIELD_LQR}
+    made = {}
+
+    def twin(F):
+        if id(F) not in made:
+            made[id(F)] = (F, field_lqr(mission, F, None, st))
+        return made[id(F)][1]
+    return twin
+
+
 def _family_row(mission, design, members, twin=None) -> dict:
     """Certificates in the package's dipole and in every family member (worst over members).
 
@@ -340,16 +353,7 @@ def compute(mission="goce", *, quick: bool = False, samples: int = 500, orbits: 
         step(f"{name}: design", t0)
         t0 = time.perf_counter()
         bar.set_postfix_str(f"{name}: certificates", refresh=False)
-        twin = None
-        if d.schedule == "time":
-            st = {k: opts[k] for k in FIELD_LQR}
-
-            made = {}
-
-            def twin(F, st=st, made=made):
-                if id(F) not in made:
-                    made[id(F)] = (F, field_lqr(mission, F, None, st))
-                return made[id(F)][1]
+        twin = _twin(mission, opts) if d.schedule == "time" else None
         certs[name] = _family_row(mission, d, members, twin)
         step(f"{name}: certificates", t0)
         t0 = time.perf_counter()

@@ -1,0 +1,102 @@
+"""Validation of the loop's gains and controller data: gain arrays, integrated angles, time-table
+slots and the residual dipole (used by :class:`~robustmag.model.loop.PeriodicLoop` and
+:class:`~robustmag.Design`; re-exported by :mod:`robustmag.model.loop`)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import InputError
+
+__all__ = ["ANGLE_NAMES", "GAIN_INPUTS", "GAIN_SCHEDULES", "check_gains", "check_integral",
+           "check_slots", "residual_dipole"]
+
+GAIN_INPUTS = ("torque", "dipole")
+GAIN_SCHEDULES = ("orbit", "field", "time")
+ANGLE_NAMES = ("roll", "pitch", "yaw")
+
+
+def check_integral(integral, name: str = "integral") -> tuple:
+    """Validate the integrated angles of a controller: a subset of ``("roll", "pitch", "yaw")``
+    (names or indices 0-2), returned as names in that canonical order (``()``: none)."""
+    if integral is None:
+        return ()
+    if isinstance(integral, str):
+        integral = (integral,)
+    try:
+        items = list(integral)
+    except TypeError:
+        raise InputError(f"{name}: expected a subset of {ANGLE_NAMES}, got {integral!r}", name) from None
+    idx = set()
+    for a in items:
+        if isinstance(a, str) and a in ANGLE_NAMES:
+            k = ANGLE_NAMES.index(a)
+        elif isinstance(a, (int, np.integer)) and not isinstance(a, bool) and 0 <= a < 3:
+            k = int(a)
+        else:
+            raise InputError(f"{name}: expected a subset of {ANGLE_NAMES} (or indices 0-2), got "
+                             f"{a!r} in {items!r}", name)
+        if k in idx:
+            raise InputError(f"{name}: {ANGLE_NAMES[k]!r} appears twice in {items!r}", name)
+        idx.add(k)
+    return tuple(ANGLE_NAMES[k] for k in sorted(idx))
+
+
+def check_gains(gains, name: str = "gains", states: int = 6) -> np.ndarray:
+    """Validate a constant (3, n) or periodic (N, 3, n) gain, ``n = states`` (6 plus the
+    integrated angles); returns (N, 3, n) floats."""
+    what = f"a (3, {states}) gain or (N, 3, {states}) periodic gains"
+    if isinstance(gains, (str, bytes)) or gains is None:
+        raise InputError(f"{name}: expected {what}, got {gains!r}", name)
+    try:
+        K = np.array(gains, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"{name}: expected {what} of numbers, got {type(gains).__name__}",
+                         name) from None
+    if K.ndim == 2:
+        K = K[None]
+    if K.ndim != 3 or K.shape[1:] != (3, states) or K.shape[0] < 1:
+        extra = (f" (a gain with {np.shape(gains)[-1] - 6} extra columns needs as many integrated "
+                 "angles: integral=...)" if K.ndim == 3 and K.shape[1] == 3
+                 and K.shape[2] > 6 and states == 6 else "")
+        raise InputError(f"{name}: expected {what}, got shape {np.shape(gains)}{extra}", name)
+    if not np.all(np.isfinite(K)):
+        bad = np.argwhere(~np.isfinite(K))[0]
+        raise InputError(f"{name}: expected finite entries, got {K[tuple(bad)]} at index "
+                         f"{tuple(int(i) for i in bad)}", name)
+    return K
+
+
+def check_slots(schedule, rows: int, slots_per_orbit):
+    """``slots_per_orbit`` of a time-scheduled gain table of ``rows`` gains (None otherwise)."""
+    if schedule != "time":
+        return None
+    if slots_per_orbit is None or isinstance(slots_per_orbit, bool) or not isinstance(
+            slots_per_orbit, (int, np.integer)) or slots_per_orbit < 1:
+        raise InputError(f"slots_per_orbit: a time-scheduled gain (schedule='time') needs its "
+                         f"slots per orbit, an int >= 1, got {slots_per_orbit!r}", "slots_per_orbit")
+    if rows < int(slots_per_orbit):
+        raise InputError(f"gains: a time-scheduled gain needs at least one orbit of slots "
+                         f"({slots_per_orbit}), got {rows}", "gains")
+    return int(slots_per_orbit)
+
+
+def residual_dipole(mission, value) -> np.ndarray:
+    """The residual dipole [A m^2]: ``None`` -> the mission's, a number -> on every axis
+    (``0`` switches it off), or three numbers."""
+    if value is None:
+        return np.asarray(mission.spacecraft.residual_dipole_Am2, dtype=float).copy()
+    if isinstance(value, bool):
+        raise InputError(f"residual_dipole_Am2: expected None (the mission's), a number or 3 "
+                         f"numbers [A m^2], got {value!r}", "residual_dipole_Am2")
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"residual_dipole_Am2: expected None (the mission's), a number or 3 "
+                         f"numbers [A m^2], got {value!r}", "residual_dipole_Am2") from None
+    if arr.ndim == 0:
+        arr = np.full(3, float(arr))
+    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
+        raise InputError(f"residual_dipole_Am2: expected None (the mission's), a number or 3 "
+                         f"finite numbers [A m^2], got {value!r}", "residual_dipole_Am2")
+    return arr
