@@ -2,9 +2,10 @@
 
 Every design, certificate and result of the package so far uses the periodic dipole model
 (2.14) of the thesis (Introzzi 2010, see docs/references.md); docs/field.md describes the real
-field. For five GOCE designs -- the thesis's averaged LQR (q1 = 13), the shipped tuned design
+field. For six GOCE designs -- the thesis's averaged LQR (q1 = 13), the shipped tuned design
 ``goce-tuned``, the periodic LQR (dipole input; and torque input scheduled on the measured field
-phase) and the robust periodic LMI -- this study reports
+phase), the robust periodic LMI and the LQR solved along IGRF-14 itself (a time table of gains,
+:data:`FIELD_LQR`) -- this study reports
 
 * the error of the package's dipole against IGRF-14, orbit by orbit over one day (RMS
   magnitude ratio, direction error) and the periodic dipoles fitted to each orbit
