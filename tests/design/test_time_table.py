@@ -134,3 +134,16 @@ def test_time_table_design_file_and_validation(table, tmp_path):
         Design(K=np.zeros((48, 3, 6)), q=np.ones(3), slots_per_orbit=24)
     with pytest.raises(InputError, match="at least one orbit"):
         Design(K=np.zeros((12, 3, 6)), q=np.ones(3), schedule="time", slots_per_orbit=24)
+
+
+def test_time_table_along_igrf(cubesat):
+    # the real path: a mission whose field is IGRF-14 gets a time table by default; it flies in
+    # that field (nonlinear, a box vertex) and its one-orbit maps contract
+    real = rm.load_mission("cubesat", field="igrf")
+    d = rm.design_periodic_lqr(real, phases=PHASES, gain_input="torque", days=0.15)
+    assert d.schedule == "time" and d.parameters["field"]["model"].lower().startswith("igrf")
+    J = real.spacecraft.inertia_box.vertices()[[0, -1]]
+    r = simulate_nonlinear(real, d, orbits=2, inertia=J)
+    assert r.inputs["field_periodic"] is False and not np.any(r.tumbled)
+    j = rm.joint_spectral_radius(real, d, days=0.1, inertias=J, steps=240)
+    assert j.verdict == "stable" and j.worst_upper < 1
