@@ -189,7 +189,6 @@ def design_periodic_lqr(mission, *, W=None, R=None, phases: int = DEFAULT_PHASES
     A = loop.A[0] * sc[:, None] / sc[None, :]
     B = loop.B[0] * sc[:, None]
     Ws = W / sc[:, None] / sc[None, :]
-    fld = loop.field
 
     def b_m(t):
         if gain_input == "torque":

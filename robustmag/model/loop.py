@@ -298,8 +298,7 @@ class PeriodicLoop(SampledDataMixin):
     def with_inertias(self, inertias) -> "PeriodicLoop":
         """The same loop for other inertia(s)."""
         out = PeriodicLoop(self.mission, self, field=self.field, inertias=inertias,
-                           integral=self.integral, schedule=self.schedule,
-                           slots_per_orbit=self.slots_per_orbit,
+                           integral=self.integral,
                            residual_dipole_Am2=self.residual_dipole_Am2,
                            holding_torque=self.include_holding_torque)._labelled(self.label)
         out._cache = self._cache
