@@ -15,6 +15,12 @@ solved on the reduced problem and their optima compared (skip with ``--no-reduce
     python benchmarks/periodic_lmi.py [--phases 48] [--objective gain] [--decay-rate-w0 0.3]
         [--naive-points 2]
         [--solve both|one-shot|active-set] [--max-add N] [--no-reduced] [--save-active PATH]
+        [--certify]
+
+``--certify`` also certifies the one-shot design (``rm.certify``: nominal, centre, 32 vertices,
+500 samples and the worst-case search; continuous and the 1 s sampled-data loop) and reports
+its verdicts, worst rho and times, so that one run shows the synthesis time beside the
+certificate of what was synthesised.
 """
 
 from __future__ import annotations
@@ -61,6 +67,13 @@ def _timed(m, args, solve):
     return d, out
 
 
+def _certified(m, design, sample_time_s):
+    t0 = time.perf_counter()
+    c = rm.certify(m, design, samples=500, seed=0, sample_time_s=sample_time_s)
+    return {"verdict": c.verdict, "worst_rho": c.worst_rho, "samples": 500, "seed": 0,
+            "seconds": time.perf_counter() - t0}
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--phases", type=int, default=48)
@@ -72,6 +85,8 @@ def main(argv=None):
                     help="active set: at most this many points join per iteration (default all)")
     ap.add_argument("--no-reduced", action="store_true", help="skip the cvxpy comparison")
     ap.add_argument("--save-active", default=None, help="save the active-set design (JSON)")
+    ap.add_argument("--certify", action="store_true",
+                    help="certify the one-shot design (continuous and Ts = 1 s, 500 samples)")
     args = ap.parse_args(argv)
     m = rm.load_mission("goce")
     V = np.concatenate([m.spacecraft.inertia_kgm2[None], m.spacecraft.inertia_box.vertices()])
@@ -80,7 +95,11 @@ def main(argv=None):
            "design_points": len(V), "cpu_count": os.cpu_count(),
            "default_solve": DEFAULTS["solve"]}
     if args.solve in ("both", "one-shot"):
-        _, out["one_shot"] = _timed(m, args, "one-shot")
+        d1, out["one_shot"] = _timed(m, args, "one-shot")
+        if args.certify:
+            out["one_shot"]["certificates"] = {
+                name: _certified(m, d1, ts) for name, ts in (("continuous", None),
+                                                             ("sampled_1s", 1.0))}
         # the keys of earlier versions of this benchmark (the one-shot synthesis)
         out.update(synthesis_s=out["one_shot"]["synthesis_s"],
                    assembly_s=out["one_shot"]["compile_s"],
