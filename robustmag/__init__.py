@@ -40,6 +40,7 @@ _LAZY = {
     "Design": "design.common", "load_design": "design.files", "shipped_designs": "design.files",
     "averaged_model": "design.lqr", "design_lqr": "design.lqr", "design_wood_chen": "design.lqr",
     "design_lmi": "design.lmi", "design_periodic_lqr": "design.periodic_lqr",
+    "tune_minimax": "design.minimax",
     "joint_spectral_radius_bounds": "design.jsr", "JSRBounds": "design.jsr",
     "performance_bound": "design.bound", "PerformanceBound": "design.bound",
     # certify, simulation

@@ -11,7 +11,8 @@ import numpy as np
 from ..errors import InputError
 
 
-DESIGN_KINDS = ("lqr", "wood-chen", "lmi", "lmi+tuned", "lqr+tuned", "periodic-lqr", "custom")
+DESIGN_KINDS = ("lqr", "wood-chen", "lmi", "lmi+tuned", "lqr+tuned", "periodic-lqr",
+                "periodic-lqr+tuned", "custom")
 """Kinds of design; a gain changed after its synthesis (tuning) says so in its kind."""
 
 

@@ -1,0 +1,356 @@
+"""Minimax tuning of a periodic gain: the worst case over inertias and fields, by gradient.
+
+The LQR and LMI designs optimise a surrogate (a quadratic cost at one inertia, a Lyapunov
+bound); the quantities a mission is judged on are the worst periodic steady-state angles over
+the inertia box, the peak dipole and the Floquet multipliers. This module tunes all the entries
+of a periodic gain ``K_k`` (``N`` phases x 3 x ``nx``) to make those worst cases small directly:
+a goal-attainment problem
+
+    minimise  max_r  q_r(K) / limit_r,
+
+the ratios being every |angle| of the exact periodic steady state (residual dipole and holding
+torque, :func:`~robustmag.simulation.linear.steady_state`'s problem) at every inertia and field
+over ``angle_limit_deg``, every dipole component of the steady state and of the response from
+the mission's ``x0`` over ``dipole_limit_Am2``, the nominal roll and yaw over
+``nominal_limit_deg`` and every spectral radius over ``rho_limit``. The max is smoothed by the
+``p``-norm of the ratios (``p`` raised stage by stage, ``stages``), minimised by L-BFGS with
+exact gradients from ``jax`` (reverse mode through the one-orbit maps; an optional dependency:
+``pip install "robustmag[minimax]"``).
+
+The internal model is the linear periodic loop of
+:class:`~robustmag.model.loop.PeriodicLoop` in dipole fields of the mission's strength at the
+inclinations ``field_xi_deg`` (a field-phase schedule makes the node offset irrelevant), each
+phase split into equal steps (``steps_per_orbit`` rounded up to a multiple of the phases) whose maps are the degree-5 Taylor polynomial of the
+exact step exponential. The result records the worst cases of the internal model and how much
+they change with twice the steps (``info["discretisation_change"]``); it is *not* a
+certificate: certify the returned design (:func:`~robustmag.certify`) and check its steady
+state and simulations on models it was not tuned on (the nonlinear plant, a real field) before
+using it. The problem is not convex: the result is a local optimum from the starting design.
+Theory and measurements: docs/designs.md ("Minimax tuning").
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import replace
+
+import numpy as np
+
+from ..errors import InputError
+from ..mission import load_mission
+from ..model.allocation import weighted_projection
+from ..model.field import DipoleField
+from ..model.loop import PeriodicLoop, skew
+from .common import Design
+
+#: Default smoothing stages ``(p, iterations)`` of the max.
+DEFAULT_STAGES = ((16, 100), (64, 100))
+TAYLOR_DEGREE = 5
+ANGLE_AXES = ("roll", "pitch", "yaw")
+
+
+def _jax():
+    try:
+        import jax
+    except ImportError:     # pragma: no cover - exercised where jax is missing
+        raise InputError("tune_minimax needs the optional dependency jax: pip install "
+                         "\"robustmag[minimax]\" (or pip install jax)", "jax") from None
+    jax.config.update("jax_enable_x64", True)
+    return jax, jax.numpy
+
+
+def _positive(name, value):
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{name}: expected a positive number, got {value!r}", name) from None
+    if not (math.isfinite(v) and v > 0):
+        raise InputError(f"{name}: expected a positive number, got {value!r}", name)
+    return v
+
+
+def _count(name, value, low=1):
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
+        raise InputError(f"{name}: expected an integer >= {low}, got {value!r}", name)
+    return int(value)
+
+
+def _stages(stages):
+    msg = "stages: expected a sequence of (p >= 2, iterations >= 0) pairs, got"
+    try:
+        out = tuple((float(p), int(it)) for p, it in stages)
+    except (TypeError, ValueError):
+        raise InputError(f"{msg} {stages!r}", "stages") from None
+    if not out or any(not (p >= 2 and math.isfinite(p)) or it < 0 for p, it in out):
+        raise InputError(f"{msg} {stages!r}", "stages")
+    return out
+
+
+class MinimaxProblem:
+    """The goal-attainment problem of :func:`tune_minimax` (its internal model, module notes).
+
+    ``metrics(K)`` returns the worst cases of a gain (N, 3, nx) in the internal model;
+    ``objective(P, p)`` / ``value_and_grad(p)`` work on the scaled parameters ``P``
+    (``K = K0 + P * column_scale``, rates in units of the orbit rate).
+    """
+
+    def __init__(self, mission, design, *, inertias, field_xi_deg, angle_limit_deg,
+                 dipole_limit_Am2, nominal_limit_deg, rho_limit, steps_per_orbit,
+                 transient_orbits):
+        jax, jnp = _jax()
+        self.jax, self.jnp = jax, jnp
+        self.mission, self.design = mission, design
+        self.inertias = inertias
+        self.xi = tuple(float(x) for x in field_xi_deg)
+        loop = PeriodicLoop(mission, design, inertias=inertias)
+        self.N, self.nx, self.T = loop.phases, loop.nx, loop.period_s
+        self.nJ, self.nf = len(inertias), len(self.xi)
+        self.n = self.nf * self.nJ
+        self.per = -(-int(steps_per_orbit) // self.N)
+        self.S = self.N * self.per
+        self.h = self.T / self.S
+        tm = (np.arange(self.S) + 0.5) * self.h
+        f0 = DipoleField.from_mission(mission)
+        G, Cb, kidx, bw = [], [], [], []
+        for xi in self.xi:
+            lp = PeriodicLoop(mission, design, inertias=inertias,
+                              field=DipoleField(f0.rate_rad_s, f0.strength_T, xi, f0.eta_deg))
+            b = lp.field(tm)
+            if design.gain_input == "torque":
+                G.append(weighted_projection(lp.q, b))          # torque of the command
+                # dipole of the command: b x T / |b|^2
+                Cb.append(skew(b) / np.einsum("si,si->s", b, b)[:, None, None] @ G[-1])
+            else:        # dipole gain: torque = m x b = -[b]x m, the dipole is the command
+                G.append(-skew(b))
+                Cb.append(np.broadcast_to(np.eye(3), (self.S, 3, 3)))
+            kidx.append(lp.phase_index(tm))
+            bw.append(np.einsum("nij,nsj->nsi", lp.B, lp.disturbance_torque(tm)))
+        w0 = mission.orbit.rate_rad_s
+        sc = np.ones(self.nx)
+        sc[3:6] = w0
+        self.scale = sc
+        A = np.concatenate([loop.A] * self.nf, 0) / sc[None, :, None] * sc[None, None, :]
+        B = np.concatenate([loop.B] * self.nf, 0) / sc[None, :, None]
+        self.fid = np.repeat(np.arange(self.nf), self.nJ)
+        K = np.asarray(design.K, dtype=float)
+        self.K0 = K * sc                                            # gain on the scaled state
+        self.colscale = np.sqrt(np.mean(self.K0 ** 2, axis=(0, 1))) + 1e-30
+        x0 = np.zeros(self.nx)
+        x0[:6] = mission.x0
+        self.limits = (math.radians(angle_limit_deg), float(dipole_limit_Am2),
+                       math.radians(nominal_limit_deg), float(rho_limit))
+        self.ntr = transient_orbits
+        j = jnp.asarray
+        self._c = dict(A=j(A), B=j(B), G=j(np.stack(G)), Cb=j(np.stack(Cb)),
+                       kidx=j(np.stack(kidx)), fid=j(self.fid), bw=j(np.concatenate(bw, 0) / sc),
+                       K0=j(self.K0), cs=j(self.colscale), x0=j(x0 / sc))
+
+    # ------------------------------------------------------------------ internal model
+    def gain(self, P) -> np.ndarray:
+        """The gain (N, 3, nx) in physical units of the parameters P."""
+        P = np.asarray(P, dtype=float).reshape(self.N, 3, self.nx)
+        return (self.K0 + P * self.colscale) / self.scale
+
+    def parameters(self, K) -> np.ndarray:
+        """Inverse of :meth:`gain`."""
+        return ((np.asarray(K, dtype=float) * self.scale - self.K0) / self.colscale).ravel()
+
+    def _quantities(self, P):
+        jax, jnp, c = self.jax, self.jnp, self._c
+        n, nx, S = self.n, self.nx, self.S
+        K = c["K0"] + P.reshape(self.N, 3, nx) * c["cs"]
+        Kt = K[c["kidx"]]                                       # (nf, S, 3, nx)
+        F = jnp.einsum("fsij,fsjk->fsik", c["G"], Kt)[c["fid"]]          # torque = -F x
+        Fm = jnp.einsum("fsij,fsjk->fsik", c["Cb"], Kt)[c["fid"]]        # dipole = -Fm x
+        Z = jnp.zeros((n, S, nx + 1, nx + 1))
+        Z = Z.at[:, :, :nx, :nx].set(c["A"][:, None] - jnp.einsum("nij,nsjk->nsik", c["B"], F))
+        Z = Z.at[:, :, :nx, nx].set(c["bw"])
+        hZ = self.h * Z
+        eye = jnp.eye(nx + 1)
+        E = eye
+        for k in range(TAYLOR_DEGREE, 0, -1):                 # Horner: I + hZ (I + hZ/2 (...))
+            E = eye + hZ / k @ E
+        E = jnp.swapaxes(E, 0, 1)                               # (S, n, nx+1, nx+1)
+
+        def prod(Mc, Es):
+            return Es @ Mc, None
+        Mon, _ = jax.lax.scan(prod, jnp.broadcast_to(eye, (n, nx + 1, nx + 1)), E)
+        M, aff = Mon[:, :nx, :nx], Mon[:, :nx, nx]
+        xp = jnp.linalg.solve(jnp.eye(nx)[None] - M, aff[..., None])[..., 0]
+
+        def step(x, Es):
+            x = jnp.einsum("nij,nj->ni", Es[:, :nx, :nx], x) + Es[:, :nx, nx]
+            return x, x
+        _, X = jax.lax.scan(step, xp, E)                        # steady states at step ends
+        starts = [jnp.concatenate([X[-1:], X[:-1]], 0), X]     # ... and step starts
+        if self.ntr:
+            x = jnp.broadcast_to(c["x0"], (n, nx))
+            for _ in range(self.ntr):
+                x_end = x
+                x, Xt = jax.lax.scan(step, x, E)
+                starts.append(jnp.concatenate([x_end[None], Xt[:-1]], 0))
+                starts.append(Xt)
+        Xall = jnp.stack(starts)                                # (k, S, n, nx)
+        dip = -jnp.einsum("nsij,ksnj->ksni", Fm, Xall)
+        rho = jnp.max(jnp.abs(jnp.linalg.eigvals(M)), axis=1)
+        return X[:, :, :3], dip, rho
+
+    def objective(self, P, p):
+        """Log of the ``p``-norm of all ratios (module notes); a smooth upper bound of the log
+        of their max."""
+        jnp = self.jnp
+        a_lim, m_lim, n_lim, r_lim = self.limits
+        ang, dip, rho = self._quantities(P)
+        nominal = ang[:, ::self.nJ][:, :, jnp.array([0, 2])]   # inertia 0 of every field
+        r = jnp.concatenate([(ang / a_lim).ravel(), (dip / m_lim).ravel(),
+                             (nominal / n_lim).ravel(), rho / r_lim])
+        r2 = r ** 2 + 1e-30
+        top = self.jax.lax.stop_gradient(jnp.max(r2))
+        return 0.5 * jnp.log(top) + 0.5 / p * jnp.log(jnp.sum((r2 / top) ** p))
+
+    def value_and_grad(self, p):
+        """Jitted ``P -> (objective, gradient)`` at smoothing ``p``."""
+        return self.jax.jit(self.jax.value_and_grad(lambda P: self.objective(P, p)))
+
+    def metrics(self, K) -> dict:
+        """Worst cases of a gain K (N, 3, nx) in the internal model (module notes)."""
+        ang, dip, rho = (np.asarray(v) for v in self._quantities(self.jnp.asarray(
+            self.parameters(K))))
+        amp = np.degrees(np.abs(ang).max(0))                       # (n, 3)
+        a_lim, m_lim, n_lim, r_lim = self.limits
+        nominal = amp[::self.nJ]
+        ratio = max(amp.max() / math.degrees(a_lim), float(np.abs(dip).max()) / m_lim,
+                    nominal[:, [0, 2]].max() / math.degrees(n_lim), float(rho.max()) / r_lim)
+        return {"worst_amplitude_deg": amp.max(0).tolist(),
+                "nominal_amplitude_deg": nominal.max(0).tolist(),
+                "peak_dipole_Am2": float(np.abs(dip).max()),
+                "worst_rho": float(rho.max()), "nominal_rho": float(rho[::self.nJ].max()),
+                "per_field_worst_deg": [amp[f * self.nJ:(f + 1) * self.nJ].max(0).tolist()
+                                        for f in range(self.nf)],
+                "worst_ratio": float(ratio)}
+
+
+def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
+                 angle_limit_deg: float = 0.7, dipole_limit_Am2: float = 45.0,
+                 nominal_limit_deg: float = 0.1, rho_limit: float = 0.5,
+                 steps_per_orbit: int = 576, transient_orbits: int = 1, stages=DEFAULT_STAGES,
+                 progress: bool = True) -> Design:
+    """Tune every entry of a periodic gain for the worst case (module notes).
+
+    Parameters
+    ----------
+    mission : Mission or str
+    design : Design
+        Starting design: periodic (N phases), ``schedule`` ``"orbit"`` or ``"field"``, any gain
+        input and integral states (e.g. :func:`~robustmag.design_periodic_lqr`).
+    inertias : array_like (n, 3, 3), optional
+        Inertias of the problem; default the nominal and the box vertices. The first is the
+        "nominal" one of ``nominal_limit_deg``.
+    field_xi_deg : sequence of float, optional
+        Inclinations [deg] of the dipole fields of the problem; default the mission's.
+    angle_limit_deg, dipole_limit_Am2, nominal_limit_deg, rho_limit : float
+        The goals of the ratios: worst steady |angle|, dipole component (steady and from x0),
+        nominal roll and yaw, spectral radius.
+    steps_per_orbit : int
+        Steps per orbit of the internal model (rounded up to a multiple of the phases).
+    transient_orbits : int
+        Orbits of the response from the mission's x0 whose dipoles count (0: none).
+    stages : sequence of (p, iterations)
+        Smoothing stages of the max (L-BFGS iterations at each ``p``).
+    progress : bool
+        tqdm bar over the iterations (stderr).
+
+    Returns
+    -------
+    Design
+        The tuned gain; ``info`` holds the internal model's worst cases before and after, the
+        objective per stage, the discretisation change and timings. Not certified: certify it.
+    """
+    from scipy.optimize import minimize
+
+    mission = load_mission(mission)
+    if not isinstance(design, Design):
+        raise InputError(f"design: expected a Design (e.g. design_periodic_lqr(...)), got "
+                         f"{type(design).__name__}", "design")
+    K = np.asarray(design.K, dtype=float)
+    if K.ndim != 3 or K.shape[0] < 2:
+        raise InputError(f"design: expected a periodic design (gains of shape (N, 3, nx), N >= 2), "
+                         f"got gains of shape {K.shape}", "design")
+    if design.schedule not in ("orbit", "field"):
+        raise InputError(f"design: expected schedule 'orbit' or 'field' (a periodic gain), got "
+                         f"{design.schedule!r}: a time table is not tuned here", "design")
+    if inertias is None:
+        box = mission.spacecraft.inertia_box
+        inertias = np.concatenate([mission.spacecraft.inertia_kgm2[None], box.vertices()])
+    inertias = np.asarray(inertias, dtype=float)
+    if inertias.ndim != 3 or inertias.shape[1:] != (3, 3) or not np.all(np.isfinite(inertias)):
+        raise InputError(f"inertias: expected an array (n, 3, 3) of inertias [kg m^2], got shape "
+                         f"{inertias.shape}", "inertias")
+    if field_xi_deg is None:
+        field_xi_deg = (mission.orbit.xi_deg,)
+    try:
+        xi = [float(x) for x in np.atleast_1d(field_xi_deg)]
+    except (TypeError, ValueError):
+        raise InputError(f"field_xi_deg: expected inclinations [deg], got {field_xi_deg!r}",
+                         "field_xi_deg") from None
+    if not xi or not all(math.isfinite(x) for x in xi):
+        raise InputError(f"field_xi_deg: expected finite inclinations [deg], got {field_xi_deg!r}",
+                         "field_xi_deg")
+    if design.schedule == "orbit" and len(xi) > 1:
+        raise InputError("field_xi_deg: several fields need a field-phase schedule (schedule="
+                         "'field'): an orbit-phase gain assumes one field", "field_xi_deg")
+    limits = dict(angle_limit_deg=_positive("angle_limit_deg", angle_limit_deg),
+                  dipole_limit_Am2=_positive("dipole_limit_Am2", dipole_limit_Am2),
+                  nominal_limit_deg=_positive("nominal_limit_deg", nominal_limit_deg),
+                  rho_limit=_positive("rho_limit", rho_limit))
+    steps = _count("steps_per_orbit", steps_per_orbit)
+    ntr = _count("transient_orbits", transient_orbits, 0)
+    stages = _stages(stages)
+
+    t0 = time.perf_counter()
+    prob = MinimaxProblem(mission, design, inertias=inertias, field_xi_deg=xi,
+                          steps_per_orbit=steps, transient_orbits=ntr, **limits)
+    before = prob.metrics(K)
+    P = np.zeros(prob.N * 3 * prob.nx)
+    history = []
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(total=sum(it for _, it in stages), desc="minimax", leave=False, disable=None)
+    for p, iters in stages:
+        if iters == 0:
+            continue
+        f = prob.value_and_grad(p)
+
+        def fun(x):
+            v, g = f(prob.jnp.asarray(x))
+            return float(v), np.asarray(g, dtype=float)
+        res = minimize(fun, P, jac=True, method="L-BFGS-B", options={"maxiter": iters},
+                       callback=(lambda _x: bar.update(1)) if bar is not None else None)
+        if not np.all(np.isfinite(res.x)):
+            raise InputError("tune_minimax: the optimiser left the finite range (start from a "
+                             "stable design)", "design")
+        P = res.x
+        history.append({"p": p, "iterations": int(res.nit), "objective": float(res.fun),
+                        "message": str(res.message)})
+    if bar is not None:
+        bar.close()
+    Kt = prob.gain(P)
+    after = prob.metrics(Kt)
+    fine = MinimaxProblem(mission, design, inertias=inertias, field_xi_deg=xi,
+                          steps_per_orbit=2 * prob.S, transient_orbits=ntr, **limits).metrics(Kt)
+    change = {"amplitude_deg": float(np.max(np.abs(np.subtract(fine["worst_amplitude_deg"],
+                                                               after["worst_amplitude_deg"])))),
+              "peak_dipole_Am2": abs(fine["peak_dipole_Am2"] - after["peak_dipole_Am2"]),
+              "rho": abs(fine["worst_rho"] - after["worst_rho"])}
+    kind = {"periodic-lqr": "periodic-lqr+tuned", "lmi": "lmi+tuned"}.get(design.kind, "custom")
+    parameters = {"tuned_from": {"kind": design.kind, "label": getattr(design, "label", ""),
+                                 "parameters": design.parameters},
+                  "field_xi_deg": xi, "inertias": inertias.tolist(), "steps_per_orbit": prob.S,
+                  "transient_orbits": ntr, "stages": [list(s) for s in stages], **limits}
+    info = {"method": "minimax tuning (goal attainment, L-BFGS, jax gradients)",
+            "before": before, "after": after, "stages": history,
+            "discretisation_change": change, "seconds": time.perf_counter() - t0,
+            "certified": False}
+    return replace(design, K=Kt, kind=kind, parameters=parameters, info=info)
