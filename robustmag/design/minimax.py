@@ -344,7 +344,8 @@ def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
                                                                after["worst_amplitude_deg"])))),
               "peak_dipole_Am2": abs(fine["peak_dipole_Am2"] - after["peak_dipole_Am2"]),
               "rho": abs(fine["worst_rho"] - after["worst_rho"])}
-    kind = {"periodic-lqr": "periodic-lqr+tuned", "lmi": "lmi+tuned"}.get(design.kind, "custom")
+    kind = {"periodic-lqr": "periodic-lqr+tuned", "lmi": "lmi+tuned"}.get(
+        design.kind, design.kind if design.kind.endswith("+tuned") else "custom")
     parameters = {"tuned_from": {"kind": design.kind, "label": getattr(design, "label", ""),
                                  "parameters": design.parameters},
                   "field_xi_deg": xi, "inertias": inertias.tolist(), "steps_per_orbit": prob.S,

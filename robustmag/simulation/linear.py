@@ -12,6 +12,7 @@ inertia with ``scipy.integrate.solve_ivp`` (DOP853) as the independent reference
 
 from __future__ import annotations
 
+import math
 import warnings
 from dataclasses import dataclass, field
 
@@ -29,6 +30,9 @@ from .linear_tabulated import control_histories, rk4_steps, tabulated_maps
 from .result import TUMBLE_DEG, SimulationResult, check_tumble_deg
 
 LINEAR_METHODS = ("rk4", "ode")
+#: Largest step times fastest frozen-time closed-loop eigenvalue of :func:`steady_state`'s RK4
+#: (RK4 is unstable beyond 2.78; at 0.5 its relative error per step on that mode is 3e-4).
+MAX_STEP_BANDWIDTH = 0.5
 
 
 def _check_inertia_batch(mission, inertia) -> np.ndarray:
@@ -404,7 +408,11 @@ def steady_state(mission, design, *, residual_dipole_Am2=None, inertia=None,
     inertia : array_like (3, 3) or (n, 3, 3), optional
         Default the design inertia of the mission.
     steps_per_orbit : int
-        RK4 steps per orbit (>= 10; rounded up to a multiple of the gain phases).
+        RK4 steps per orbit (>= 10; rounded up to a multiple of the gain phases). A minimum:
+        raised so that the step times the loop's fastest frozen-time eigenvalue
+        (:meth:`~robustmag.model.loop.PeriodicLoop.bandwidth_rad_s`) is at most
+        :data:`MAX_STEP_BANDWIDTH` -- a fast gain would otherwise make RK4 itself unstable and
+        a stable loop look unstable. The value used is ``inputs["steps_per_orbit"]``.
     holding_torque : bool
         Include the holding torque of the products of inertia (``bias``: deprecated name).
     """
@@ -419,6 +427,11 @@ def steady_state(mission, design, *, residual_dipole_Am2=None, inertia=None,
                          "loop has no periodic steady state; simulate it instead "
                          "(robustmag.simulate)", "design")
     batched = loop.batched
+    with np.errstate(all="ignore"):
+        bw = loop.bandwidth_rad_s()
+    if math.isfinite(bw):
+        steps_per_orbit = max(steps_per_orbit,
+                              math.ceil(loop.period_s * bw / MAX_STEP_BANDWIDTH))
     n = loop.steps_for(steps_per_orbit)
     h = loop.period_s / n
     nb = loop.n

@@ -135,3 +135,24 @@ def test_steady_state_chunks_agree(goce, thesis13, monkeypatch):
     parts = lin.steady_state(goce, thesis13, inertia=J, steps_per_orbit=100)
     assert np.array_equal(whole.amplitude_deg, parts.amplitude_deg)
     assert np.array_equal(whole.rho, parts.rho)
+
+
+def test_steady_state_raises_the_steps_of_a_fast_gain(goce):
+    # the minimax design's fastest frozen-time eigenvalue is ~0.35 rad/s: at 500 RK4 steps per
+    # orbit (10.7 s) RK4 itself would be unstable (|h lambda| = 3.7 > 2.78) and the loop would
+    # look unstable. steady_state raises the steps so that h * bandwidth <= 0.5 and says so.
+    from robustmag.model.loop import PeriodicLoop
+    from robustmag.simulation.linear import MAX_STEP_BANDWIDTH, steady_state
+    d = rm.load_design("goce-minimax")
+    J = goce.spacecraft.inertia_box.vertices()[[2, 18]]
+    loop = PeriodicLoop(goce, d, inertias=J)
+    coarse = steady_state(goce, d, inertia=J, steps_per_orbit=500)
+    n = coarse.inputs["steps_per_orbit"]
+    assert n >= loop.period_s * loop.bandwidth_rad_s() / MAX_STEP_BANDWIDTH and n % 48 == 0
+    assert np.all(coarse.stable)
+    fine = steady_state(goce, d, inertia=J, steps_per_orbit=4 * n)
+    np.testing.assert_allclose(coarse.amplitude_deg, fine.amplitude_deg, rtol=1e-3)
+    np.testing.assert_allclose(coarse.rho, loop.spectral_radius(), rtol=1e-3)
+    # a slow gain keeps the steps it was given
+    slow = steady_state(goce, rm.load_design("goce-periodic-lmi"), steps_per_orbit=480)
+    assert slow.inputs["steps_per_orbit"] == 480

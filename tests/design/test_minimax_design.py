@@ -1,0 +1,63 @@
+"""The shipped minimax-tuned GOCE design: what its file records is what the package computes now,
+and it meets the dipole-field goals over the box (worst steady angle <= 0.8 deg on every axis,
+nominal roll and yaw <= 0.1 deg, dipoles <= 50 A m^2, certified rho <= 0.5)."""
+
+import numpy as np
+import pytest
+
+import robustmag as rm
+from robustmag.simulation.linear import simulate_linear
+
+
+@pytest.fixture(scope="module")
+def goce():
+    return rm.load_mission("goce")
+
+
+@pytest.fixture(scope="module")
+def design():
+    return rm.load_design("goce-minimax")
+
+
+@pytest.fixture(scope="module")
+def inertias(goce):
+    box = goce.spacecraft.inertia_box
+    return np.concatenate([goce.spacecraft.inertia_kgm2[None], box.vertices()])
+
+
+def test_file_says_what_it_is(design):
+    assert design.kind == "periodic-lqr+tuned" and design.periodic
+    assert design.schedule == "field" and design.gain_input == "torque"
+    assert design.K.shape == (48, 3, 6) and design.integral == ()
+    assert design.info["certified"] is True
+    assert design.parameters["angle_limit_deg"] == 0.7
+    assert design.parameters["dipole_limit_Am2"] == 45.0
+
+
+def test_steady_state_over_the_box_meets_the_goals(goce, design, inertias):
+    ss = rm.steady_state(goce, design, inertia=inertias, steps_per_orbit=2400)
+    assert np.all(ss.stable)
+    worst = np.max(ss.amplitude_deg, axis=0)
+    assert np.all(worst <= 0.8)
+    assert ss.amplitude_deg[0][0] <= 0.1 and ss.amplitude_deg[0][2] <= 0.1
+    assert np.max(ss.peak_dipole_Am2) <= 50
+    rec = design.info["steady_state"]
+    np.testing.assert_allclose(worst, rec["worst_amplitude_deg"], rtol=1e-6)
+    np.testing.assert_allclose(ss.amplitude_deg[0], rec["nominal_amplitude_deg"], rtol=1e-6)
+    # the tuning's internal model (degree-5 Taylor maps) agrees with the package's RK4
+    np.testing.assert_allclose(worst, design.info["after"]["worst_amplitude_deg"], rtol=5e-3)
+
+
+def test_the_box_samples_and_the_transient_stay_within_the_goals(goce, design):
+    J = goce.spacecraft.inertia_box.sample(100, seed=1)
+    ss = rm.steady_state(goce, design, inertia=J, steps_per_orbit=500)
+    assert np.all(ss.stable) and np.all(np.max(ss.amplitude_deg, axis=0) <= 0.8)
+    sim = simulate_linear(goce, design, orbits=6)
+    assert np.max(sim.peak_dipole_Am2) <= 50
+
+
+@pytest.mark.parametrize("ts, key", [(None, "continuous"), (1.0, "sampled 1 s")])
+def test_certificates_are_what_the_file_records(goce, design, ts, key):
+    c = rm.certify(goce, design, samples=500, seed=0, search=True, sample_time_s=ts)
+    assert c.verdict == "stable" and c.worst_rho <= 0.5
+    assert c.worst_rho == pytest.approx(design.info["certificates"][key]["worst_rho"], rel=1e-6)
