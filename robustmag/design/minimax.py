@@ -97,7 +97,7 @@ class MinimaxProblem:
 
     def __init__(self, mission, design, *, inertias, field_xi_deg, angle_limit_deg,
                  dipole_limit_Am2, nominal_limit_deg, rho_limit, steps_per_orbit,
-                 transient_orbits):
+                 transient_orbits, transient_starts=1):
         jax, jnp = _jax()
         self.jax, self.jnp = jax, jnp
         self.mission, self.design = mission, design
@@ -141,6 +141,7 @@ class MinimaxProblem:
         self.limits = (math.radians(angle_limit_deg), float(dipole_limit_Am2),
                        math.radians(nominal_limit_deg), float(rho_limit))
         self.ntr = transient_orbits
+        self.nstarts = transient_starts
         j = jnp.asarray
         self._c = dict(A=j(A), B=j(B), G=j(np.stack(G)), Cb=j(np.stack(Cb)),
                        kidx=j(np.stack(kidx)), fid=j(self.fid), bw=j(np.concatenate(bw, 0) / sc),
@@ -184,13 +185,16 @@ class MinimaxProblem:
             return x, x
         _, X = jax.lax.scan(step, xp, E)                        # steady states at step ends
         starts = [jnp.concatenate([X[-1:], X[:-1]], 0), X]     # ... and step starts
-        if self.ntr:
+        for k in range(self.nstarts if self.ntr else 0):
+            s0 = k * S // self.nstarts                          # start at step s0 of the orbit
+            Ek = jnp.roll(E, -s0, axis=0)
             x = jnp.broadcast_to(c["x0"], (n, nx))
             for _ in range(self.ntr):
                 x_end = x
-                x, Xt = jax.lax.scan(step, x, E)
-                starts.append(jnp.concatenate([x_end[None], Xt[:-1]], 0))
-                starts.append(Xt)
+                x, Xt = jax.lax.scan(step, x, Ek)
+                # back to the step order of the orbit (Fm is indexed by step)
+                starts.append(jnp.roll(jnp.concatenate([x_end[None], Xt[:-1]], 0), s0, axis=0))
+                starts.append(jnp.roll(Xt, s0, axis=0))
         Xall = jnp.stack(starts)                                # (k, S, n, nx)
         dip = -jnp.einsum("nsij,ksnj->ksni", Fm, Xall)
         rho = jnp.max(jnp.abs(jnp.linalg.eigvals(M)), axis=1)
@@ -234,7 +238,8 @@ class MinimaxProblem:
 def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
                  angle_limit_deg: float = 0.7, dipole_limit_Am2: float = 45.0,
                  nominal_limit_deg: float = 0.1, rho_limit: float = 0.5,
-                 steps_per_orbit: int = 576, transient_orbits: int = 1, stages=DEFAULT_STAGES,
+                 steps_per_orbit: int = 576, transient_orbits: int = 1,
+                 transient_starts: int = 1, stages=DEFAULT_STAGES,
                  progress: bool = True) -> Design:
     """Tune every entry of a periodic gain for the worst case (module notes).
 
@@ -256,6 +261,9 @@ def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
         Steps per orbit of the internal model (rounded up to a multiple of the phases).
     transient_orbits : int
         Orbits of the response from the mission's x0 whose dipoles count (0: none).
+    transient_starts : int
+        Start phases of that response, equally spaced over the orbit from the ascending node
+        (1: the node only; a gain tuned for one start can be aggressive at the others).
     stages : sequence of (p, iterations)
         Smoothing stages of the max (L-BFGS iterations at each ``p``).
     progress : bool
@@ -306,11 +314,13 @@ def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
                   rho_limit=_positive("rho_limit", rho_limit))
     steps = _count("steps_per_orbit", steps_per_orbit)
     ntr = _count("transient_orbits", transient_orbits, 0)
+    nst = _count("transient_starts", transient_starts)
     stages = _stages(stages)
 
     t0 = time.perf_counter()
     prob = MinimaxProblem(mission, design, inertias=inertias, field_xi_deg=xi,
-                          steps_per_orbit=steps, transient_orbits=ntr, **limits)
+                          steps_per_orbit=steps, transient_orbits=ntr, transient_starts=nst,
+                          **limits)
     before = prob.metrics(K)
     P = np.zeros(prob.N * 3 * prob.nx)
     history = []
@@ -339,7 +349,8 @@ def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
     Kt = prob.gain(P)
     after = prob.metrics(Kt)
     fine = MinimaxProblem(mission, design, inertias=inertias, field_xi_deg=xi,
-                          steps_per_orbit=2 * prob.S, transient_orbits=ntr, **limits).metrics(Kt)
+                          steps_per_orbit=2 * prob.S, transient_orbits=ntr,
+                          transient_starts=nst, **limits).metrics(Kt)
     change = {"amplitude_deg": float(np.max(np.abs(np.subtract(fine["worst_amplitude_deg"],
                                                                after["worst_amplitude_deg"])))),
               "peak_dipole_Am2": abs(fine["peak_dipole_Am2"] - after["peak_dipole_Am2"]),
@@ -349,7 +360,7 @@ def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
     parameters = {"tuned_from": {"kind": design.kind, "label": getattr(design, "label", ""),
                                  "parameters": design.parameters},
                   "field_xi_deg": xi, "inertias": inertias.tolist(), "steps_per_orbit": prob.S,
-                  "transient_orbits": ntr, "stages": [list(s) for s in stages], **limits}
+                  "transient_orbits": ntr, "transient_starts": nst, "stages": [list(s) for s in stages], **limits}
     info = {"method": "minimax tuning (goal attainment, L-BFGS, jax gradients)",
             "before": before, "after": after, "stages": history,
             "discretisation_change": change, "seconds": time.perf_counter() - t0,

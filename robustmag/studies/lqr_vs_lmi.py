@@ -6,7 +6,8 @@ the averaged LQR of the thesis (Introzzi 2010, see docs/references.md; both Gamm
 docs/averaging.md), the Wood-Chen baseline, a constant-gain LMI (the periodic-loop H-infinity
 LMI, untuned) and the shipped constant gain tuned on the true loop, the periodic LQR of the true
 periodic model (dipole and projected-torque input), the robust periodic LMI (pure: the LMI's gain,
-no tuning step; the shipped design file), and the LP lower bound of ``performance_bound``: no
+no tuning step; the shipped design file), the periodic LQR whose gains were tuned for the
+worst case over the box (``rm.tune_minimax``; the shipped ``goce-minimax``), and the LP lower bound of ``performance_bound``: no
 controller within the magnetorquer limits keeps the largest angle below it at every vertex.
 
 Every design is scored on the **worst case over the inertia box**: Floquet certificate of the
@@ -54,7 +55,7 @@ def _designs(mission, quick):
                                                                "rm.design_lmi(m)")
     shipped = designs_for(mission.name)
     for name, d in sorted(shipped.items()):
-        if d.kind.endswith("+tuned"):
+        if d.kind.endswith("+tuned") and not d.periodic:
             out[f"constant gain, LMI + tuning ({name})"] = (lambda d=d: d, f"rm.load_design({name!r})")
     ph = QUICK["periodic_lqr_phases"] if quick else 96
     out[f"periodic LQR (dipole input, {ph} phases)"] = (
@@ -69,6 +70,10 @@ def _designs(mission, quick):
     for name, d in sorted(shipped.items()):
         if d.kind == "lmi" and d.periodic:
             out[f"robust periodic LMI, pure ({name})"] = (lambda d=d: d, f"rm.load_design({name!r})")
+    for name, d in sorted(shipped.items()):
+        if d.kind == "periodic-lqr+tuned" and d.periodic:
+            out[f"periodic LQR, minimax-tuned ({name})"] = (lambda d=d: d,
+                                                            f"rm.load_design({name!r})")
     return out
 
 
