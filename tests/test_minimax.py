@@ -113,3 +113,23 @@ def test_designs_it_cannot_tune_are_refused(goce, start):
     with pytest.raises(InputError, match="field-phase schedule"):
         rm.tune_minimax(goce, replace(start, schedule="orbit"), field_xi_deg=[90, 100],
                         progress=False)
+
+
+def test_transients_from_several_start_phases_match_the_package(goce, start, inertias):
+    # the internal model's peak dipole with the response from x0 at the node and half an orbit
+    # later is the largest of the steady state's and of simulate_linear's from those two starts
+    from robustmag.simulation.linear import simulate_linear
+    one = _problem(goce, start, inertias, steps_per_orbit=1152, transient_orbits=1)
+    two = _problem(goce, start, inertias, steps_per_orbit=1152, transient_orbits=1,
+                   transient_starts=2)
+    p1, p2 = one.metrics(start.K)["peak_dipole_Am2"], two.metrics(start.K)["peak_dipole_Am2"]
+    assert p2 >= p1
+    T = goce.orbit.period_s
+    ss = steady_state(goce, start, inertia=inertias, steps_per_orbit=2400)
+    ref = [np.max(ss.peak_dipole_Am2)]
+    for t0 in (0.0, T / 2):
+        sim = simulate_linear(goce, start, inertia=inertias, orbits=1, t0_s=t0,
+                              steps_per_orbit=2400, output_per_orbit=2400)
+        ref.append(np.max(sim.peak_dipole_Am2))
+    assert p2 == pytest.approx(max(ref), rel=2e-2)
+    assert p2 > 1.05 * p1 and max(ref) == pytest.approx(ref[2])   # the half-orbit start binds
