@@ -3,7 +3,7 @@
 Starts from the real-field study's LQR recipe in the package's dipole field (torque input, 48
 phases, field-phase schedule), tunes every gain entry with ``rm.tune_minimax`` over the nominal
 inertia and the 32 box vertices (worst steady |angle| <= 0.7 deg, dipole <= 45 A m^2 steady and
-from x0, nominal roll/yaw <= 0.1 deg, rho <= 0.5), then certifies the result (continuous and
+from x0 at 24 start phases, nominal roll/yaw <= 0.1 deg, rho <= 0.5), then certifies the result (continuous and
 sampled at the mission's Ts, 500 samples + search) and records the package's steady state
 beside the internal model's numbers. Needs jax (``pip install "robustmag[minimax]"``).
 Results: docs/designs.md ("Minimax tuning").
@@ -23,10 +23,14 @@ import numpy as np
 import robustmag as rm
 from robustmag.studies.real_field import field_lqr
 
-# (steps per orbit, orbits of the transient from x0, stages): a coarse run, then a finer model
-# with the transient's second and third orbits (its dipole peaks early in the second) to finish
-RUNS = ((576, 1, ((8, 300), (32, 300))), (1152, 1, ((32, 150), (128, 150))),
-        (1152, 3, ((64, 150),)))
+# (steps per orbit, orbits of the transient from x0, its start phases, stages): a coarse run, a
+# finer model, the transient's second and third orbits (its dipole peaked early in the second),
+# then the transient from 8 start phases (tuned from the node alone, the gain made 220-650 A m^2
+# from x0 at other phases, and the nonlinear loop tumbled at one of three epochs), then from 24
+# (tuned on 8, it still made 272 A m^2 between them)
+RUNS = ((576, 1, 1, ((8, 300), (32, 300))), (1152, 1, 1, ((32, 150), (128, 150))),
+        (1152, 3, 1, ((64, 150),)), (576, 2, 8, ((32, 150), (128, 100))),
+        (576, 1, 24, ((32, 150), (128, 100))))
 
 
 def main(argv=None):
@@ -43,9 +47,10 @@ def main(argv=None):
     else:
         d = replace(field_lqr(m), schedule="field")
         start_label, runs, todo = d.label, [], RUNS
-    for steps, ntr, stages in todo:
-        d = rm.tune_minimax(m, d, steps_per_orbit=steps, transient_orbits=ntr, stages=stages)
-        runs.append({"steps_per_orbit": steps, "transient_orbits": ntr,
+    for steps, ntr, nst, stages in todo:
+        d = rm.tune_minimax(m, d, steps_per_orbit=steps, transient_orbits=ntr,
+                            transient_starts=nst, stages=stages)
+        runs.append({"steps_per_orbit": steps, "transient_orbits": ntr, "transient_starts": nst,
                      "stages": [list(s) for s in stages],
                      "after": d.info["after"], "discretisation_change": d.info["discretisation_change"],
                      "seconds": d.info["seconds"]})

@@ -25,7 +25,7 @@ whole box at Ts = 1 s, peak dipole 16 A m^2 -- in the package's dipole field. It
 the performance goal over the box (worst steady roll/pitch/yaw 3.25/2.86/1.84 deg against a
 floor of 0.53 deg for any controller) and is not robust in the IGRF-14 field (docs/designs.md,
 "Recorded designs"). ``goce-minimax`` meets the performance goal over the box in the dipole field
-(0.58 deg worst, certified rho 0.39) but tumbles in IGRF-14."""
+(0.61 deg worst, certified rho 0.31) but tumbles in IGRF-14."""
 
 
 def shipped_designs() -> list[str]:
