@@ -15,11 +15,6 @@ from robustmag.design.minimax import MinimaxProblem  # noqa: E402
 
 
 @pytest.fixture(scope="module")
-def goce():
-    return rm.load_mission("goce")
-
-
-@pytest.fixture(scope="module")
 def start(goce):
     """The shipped periodic LMI gain (48 phases, torque input), field-phase scheduled."""
     return replace(rm.load_design("goce-periodic-lmi"), schedule="field")

@@ -10,11 +10,6 @@ from robustmag.simulation.linear import simulate_linear
 
 
 @pytest.fixture(scope="module")
-def goce():
-    return rm.load_mission("goce")
-
-
-@pytest.fixture(scope="module")
 def design():
     return rm.load_design("goce-minimax")
 
