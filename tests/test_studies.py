@@ -49,7 +49,7 @@ def test_lqr_vs_lmi_study_quick(tmp_path):
     rows = json.loads((out / "results.json").read_text())["results"]["comparison"]
     names = [r["design"] for r in rows]
     for prefix in ("averaged LQR", "Wood-Chen", "constant gain, LMI + tuning",
-                   "periodic LQR (dipole", "periodic LQR (torque", "robust periodic LMI, pure",
+                   "periodic LQR (torque", "robust periodic LMI, pure",
                    "LP lower bound"):
         assert any(n.startswith(prefix) for n in names), prefix
     bound = next(r for r in rows if r["status"] == "bound")["worst angle [deg]"]

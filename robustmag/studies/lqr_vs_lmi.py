@@ -58,8 +58,9 @@ def _designs(mission, quick):
         if d.kind.endswith("+tuned") and not d.periodic:
             out[f"constant gain, LMI + tuning ({name})"] = (lambda d=d: d, f"rm.load_design({name!r})")
     ph = QUICK["periodic_lqr_phases"] if quick else 96
-    out[f"periodic LQR (dipole input, {ph} phases)"] = (
-        lambda: design_periodic_lqr(mission, phases=ph), f"rm.design_periodic_lqr(m, phases={ph})")
+    if not quick:                       # the slowest Riccati solve of a quick run (~20 s)
+        out[f"periodic LQR (dipole input, {ph} phases)"] = (
+            lambda: design_periodic_lqr(mission, phases=ph), f"rm.design_periodic_lqr(m, phases={ph})")
     out[f"periodic LQR (torque input, {ph} phases)"] = (
         lambda: design_periodic_lqr(mission, phases=ph, gain_input="torque"),
         f"rm.design_periodic_lqr(m, phases={ph}, gain_input='torque')")
@@ -113,7 +114,7 @@ def compute(mission="goce", *, samples: int = 500, orbits: float = 10.0, seed: i
 
     ``quick``: reduced settings (a smoke test of the path, not a result): QUICK samples and
     orbits, the periodic LQR at fewer phases, the bound on a coarser grid, no sampled-data
-    certificates, fewer LQR variants, no constant-gain LMI.
+    certificates, fewer LQR variants, no constant-gain LMI and no dipole-input periodic LQR.
     """
     mission = load_mission(mission)
     if quick:

@@ -57,7 +57,8 @@ def test_the_box_samples_and_the_transient_stay_within_the_goals(goce, design):
         assert np.max(sim.peak_dipole_Am2) <= 50, k
 
 
-@pytest.mark.parametrize("ts, key", [(None, "continuous"), (1.0, "sampled 1 s")])
+@pytest.mark.parametrize("ts, key", [(None, "continuous"),
+                                     pytest.param(1.0, "sampled 1 s", marks=pytest.mark.slow)])
 def test_certificates_are_what_the_file_records(goce, design, ts, key):
     c = rm.certify(goce, design, samples=500, seed=0, search=True, sample_time_s=ts)
     assert c.verdict == "stable" and c.worst_rho <= 0.5
