@@ -41,6 +41,7 @@ _LAZY = {
     "averaged_model": "design.lqr", "design_lqr": "design.lqr", "design_wood_chen": "design.lqr",
     "design_lmi": "design.lmi", "design_periodic_lqr": "design.periodic_lqr",
     "tune_minimax": "design.minimax",
+    "tune_minimax_table": "design.minimax_table",
     "joint_spectral_radius_bounds": "design.jsr", "JSRBounds": "design.jsr",
     "performance_bound": "design.bound", "PerformanceBound": "design.bound",
     # certify, simulation

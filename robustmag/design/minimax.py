@@ -287,7 +287,7 @@ def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
                          f"got gains of shape {K.shape}", "design")
     if design.schedule not in ("orbit", "field"):
         raise InputError(f"design: expected schedule 'orbit' or 'field' (a periodic gain), got "
-                         f"{design.schedule!r}: a time table is not tuned here", "design")
+                         f"{design.schedule!r}: tune a time table with tune_minimax_table", "design")
     if inertias is None:
         box = mission.spacecraft.inertia_box
         inertias = np.concatenate([mission.spacecraft.inertia_kgm2[None], box.vertices()])

@@ -1,0 +1,385 @@
+"""Minimax tuning of a time-table gain along a non-periodic field (a real field's prediction).
+
+A time table (:func:`~robustmag.design_periodic_lqr` on a mission whose field is not periodic:
+the LQR along the field's prediction) has no periodic steady state; what a mission is judged on
+is the response from its initial state ``x0`` over many orbits from several start epochs: the
+worst |angle| after the first orbits, the angles while it settles and the peak dipole. This
+module tunes the table for the worst of those over a set of inertias, the same goal attainment
+as :func:`~robustmag.tune_minimax`:
+
+    minimise  max_r  q_r(K) / limit_r,
+
+the ratios being every |angle| after ``settle_orbits`` orbits over ``angle_limit_deg``, every
+|angle| before over ``early_limit_deg`` and every dipole component over ``dipole_limit_Am2``, of
+the linear loop (small-angle model along the mission's field, unsaturated) from ``x0`` at every
+start epoch and inertia, ``orbits`` orbits each. The max is smoothed by the ``p``-norm of the
+ratios (stages), minimised by L-BFGS with exact gradients from ``jax`` (optional dependency).
+
+What is tuned (``correction``): ``"periodic"`` (default) adds to the table a correction periodic
+in the orbit (``slots_per_orbit`` x 3 x nx entries, slot ``k`` corrected by entry
+``k mod slots_per_orbit``: the orbit phase from the field's epoch), so every orbit of the table
+gets the same change; ``"table"`` tunes every slot of the table (many more parameters, fitted to
+the simulated epochs only).
+
+Inertias (``active``): one gradient costs about 0.5 s per inertia at the default settings, so the
+problem is solved on the nominal inertia and the ``active`` worst of the others; the result is
+evaluated on all of them and the worst ones not yet in the problem are added (``rounds``).
+
+Internal model: steps of ``h = T / steps_per_orbit`` (rounded up to a multiple of the table's
+slots) on a grid from the field's epoch, so that the gain switches fall on step ends (the first
+step of a response runs from its start epoch to the grid), each mapping the state with the
+degree-6 Taylor polynomial of the exact step exponential of the closed loop (field, gain and
+disturbance torque at the step's midpoint); the result records its worst cases before and after and how much they
+change with twice the steps. It is *not* a certificate: bound the joint spectral radius of the
+result (:func:`~robustmag.joint_spectral_radius`) and run the nonlinear Monte Carlo in the field
+before using it. The problem is not convex: a local optimum from the starting table.
+Theory and measurements: docs/designs.md ("Minimax tuning of a time table").
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import replace
+
+import numpy as np
+
+from ..errors import InputError
+from ..mission import load_mission
+from ..model.allocation import weighted_projection
+from ..model.field import field_for
+from ..model.loop import PeriodicLoop, skew
+from .common import Design
+from .minimax import _count, _jax, _positive, _stages
+
+#: Default smoothing stages ``(p, iterations)`` of the max.
+DEFAULT_STAGES = ((16, 80),)
+TAYLOR_DEGREE = 6
+#: ``epochs=k`` spreads k start times evenly over one day (as the Monte Carlo does).
+DAY_S = 86400.0
+
+
+def _epochs(epochs):
+    if isinstance(epochs, (int, np.integer)) and not isinstance(epochs, bool):
+        k = _count("epochs", epochs)
+        return np.arange(k) * DAY_S / k
+    try:
+        E = np.array(epochs, dtype=float)
+    except (TypeError, ValueError):
+        E = None
+    if E is None or E.ndim != 1 or E.size == 0 or not np.all(np.isfinite(E)) or np.any(E < 0):
+        raise InputError(f"epochs: expected a number of epochs (int >= 1) or start offsets [s] "
+                         f">= 0, got {epochs!r}", "epochs")
+    return E
+
+
+class TableMinimaxProblem:
+    """The goal-attainment problem of :func:`tune_minimax_table` (module notes).
+
+    ``metrics(K)`` gives the worst cases of a table K (M, 3, nx) in the internal model;
+    ``value_and_grad(p)`` works on the scaled parameters ``P`` of the correction.
+    """
+
+    def __init__(self, mission, design, *, inertias, epochs_s, orbits, settle_orbits,
+                 angle_limit_deg, early_limit_deg, dipole_limit_Am2, correction,
+                 steps_per_orbit, field=None):
+        jax, jnp = _jax()
+        self.jax, self.jnp = jax, jnp
+        fld = field_for(mission) if field is None else field
+        loop = PeriodicLoop(mission, design, inertias=inertias, field=fld)
+        self.field = loop.field
+        self.T, self.nx = loop.period_s, loop.nx
+        self.M = np.asarray(design.K).shape[0]
+        self.spo_gain = int(design.slots_per_orbit)
+        self.correction = correction
+        self.nJ, self.ne = len(inertias), len(epochs_s)
+        spo = -(-int(steps_per_orbit) // self.spo_gain) * self.spo_gain  # slots: whole steps
+        self.steps_per_orbit = spo
+        self.S = int(round(orbits * spo))
+        self.h = h = self.T / spo
+        self.settle = int(round(settle_orbits * spo))
+        # steps on the grid k h from the field's epoch (the slot switches fall on step ends);
+        # the first step runs from the start epoch to the next grid point
+        E = np.asarray(epochs_s, dtype=float)
+        first = np.ceil(E / h - 1e-9) * h - E
+        first = np.where(first < 1e-9 * h, h, first)                       # (ne,)
+        hs = np.full((self.ne, self.S), h)
+        hs[:, 0] = first
+        ends = E[:, None] + np.cumsum(hs, axis=1)
+        tm = ends - 0.5 * hs                                                # step midpoints
+        b = np.asarray(self.field(tm.ravel()), dtype=float).reshape(self.ne, self.S, 3)
+        if design.gain_input == "torque":
+            G = weighted_projection(loop.q, b)                         # torque of the command
+            Cb = skew(b) / np.einsum("esi,esi->es", b, b)[..., None, None] @ G   # its dipole
+        else:              # dipole gain: torque = m x b = -[b]x m, the dipole is the command
+            G = -skew(b)
+            Cb = np.broadcast_to(np.eye(3), G.shape)
+        kidx = loop.phase_index(tm.ravel()).reshape(self.ne, self.S)   # InputError off the table
+        w = loop.disturbance_torque(tm.ravel()).reshape(self.nJ, self.ne, self.S, 3)
+        sc = np.ones(self.nx)
+        sc[3:6] = mission.orbit.rate_rad_s
+        self.scale = sc
+        A = loop.A / sc[None, :, None] * sc[None, None, :]
+        B = loop.B / sc[None, :, None]
+        bw = np.einsum("jik,jesk->esji", B, w)                          # (ne, S, nJ, nx)
+        self.K0 = np.asarray(design.K, dtype=float) * sc
+        self.colscale = np.sqrt(np.mean(self.K0 ** 2, axis=(0, 1))) + 1e-30
+        self.npar = (self.spo_gain if correction == "periodic" else self.M) * 3 * self.nx
+        x0 = np.zeros(self.nx)
+        x0[:6] = mission.x0
+        self.limits = (math.radians(angle_limit_deg), math.radians(early_limit_deg),
+                       float(dipole_limit_Am2))
+        j = jnp.asarray
+        self._c = dict(hs=j(hs.T[:, :, None, None, None]), A=j(A), B=j(B), G=j(np.swapaxes(G, 0, 1)), Cb=j(np.swapaxes(Cb, 0, 1)),
+                       k=j(kidx.T), bw=j(np.swapaxes(bw, 0, 1)),
+                       K0=j(self.K0), cs=j(self.colscale),
+                       x0=j(np.broadcast_to(x0 / sc, (self.ne, self.nJ, self.nx)).copy()))
+
+    # ------------------------------------------------------------------ parameters
+    def _table(self, P):
+        """The scaled table (M, 3, nx) of the parameters (a jax array)."""
+        c, nx = self._c, self.nx
+        if self.correction == "periodic":
+            dK = P.reshape(self.spo_gain, 3, nx) * c["cs"]
+            return c["K0"] + dK[np.arange(self.M) % self.spo_gain]
+        return c["K0"] + P.reshape(self.M, 3, nx) * c["cs"]
+
+    def gain(self, P) -> np.ndarray:
+        """The table (M, 3, nx) in physical units of the parameters P."""
+        return np.asarray(self._table(self.jnp.asarray(P, dtype=float))) / self.scale
+
+    # ------------------------------------------------------------------ internal model
+    def _quantities(self, P):
+        return self._response(self._table(P))
+
+    def _response(self, K):
+        """Angles (S, ne, nJ, 3) and |dipole| of the scaled table K from x0."""
+        jax, jnp, c, nx = self.jax, self.jnp, self._c, self.nx
+        Ks = K[c["k"]]                                                  # (S, ne, 3, nx)
+        F = c["G"] @ Ks                                                 # torque = -F x
+        Fm = c["Cb"] @ Ks                                               # dipole = -Fm x
+        hZ = c["hs"] * (c["A"][None, None] - jnp.einsum("jik,sekl->sejil", c["B"], F))
+        eye = jnp.eye(nx)
+        E = eye                                                         # exp(hZ), Horner
+        for k in range(TAYLOR_DEGREE, 0, -1):
+            E = eye + hZ / k @ E
+        Ph = eye                                                        # (exp(hZ) - I)/(hZ)
+        for k in range(TAYLOR_DEGREE + 1, 1, -1):
+            Ph = eye + hZ / k @ Ph
+        g = c["hs"][..., 0] * jnp.einsum("sejil,sejl->seji", Ph, c["bw"])
+
+        def step(x, inp):
+            Es, gs = inp
+            x = jnp.einsum("ejil,ejl->eji", Es, x) + gs
+            return x, x
+        _, X = jax.lax.scan(step, c["x0"], (E, g), unroll=8)         # (S, ne, nJ, nx) ends
+        Xs = jnp.concatenate([c["x0"][None], X[:-1]], 0)                # step starts
+        dip = jnp.maximum(jnp.abs(jnp.einsum("seil,sejl->seji", Fm, X)),
+                          jnp.abs(jnp.einsum("seil,sejl->seji", Fm, Xs)))
+        return X[..., :3], dip
+
+    def objective(self, P, p):
+        """Log of the ``p``-norm of all ratios: a smooth upper bound of the log of their max."""
+        jnp = self.jnp
+        a_lim, e_lim, m_lim = self.limits
+        ang, dip = self._quantities(P)
+        st = self.settle
+        r = jnp.concatenate([(ang[st:] / a_lim).ravel(), (ang[:st] / e_lim).ravel(),
+                             (dip / m_lim).ravel()])
+        r2 = r ** 2 + 1e-30
+        top = self.jax.lax.stop_gradient(jnp.max(r2))
+        return 0.5 * jnp.log(top) + 0.5 / p * jnp.log(jnp.sum((r2 / top) ** p))
+
+    def value_and_grad(self, p):
+        """Jitted ``P -> (objective, gradient)`` at smoothing ``p``."""
+        return self.jax.jit(self.jax.value_and_grad(lambda P: self.objective(P, p)))
+
+    def metrics_of_parameters(self, P) -> dict:
+        """Worst cases of the table of the parameters P (module notes)."""
+        return self._metrics(self._quantities(self.jnp.asarray(P, dtype=float)))
+
+    def metrics(self, K) -> dict:
+        """Worst cases of any table K (M, 3, nx) [physical units] in the internal model."""
+        K = np.asarray(K, dtype=float)
+        if K.shape != self.K0.shape:
+            raise InputError(f"K: expected a table of shape {self.K0.shape}, got {K.shape}", "K")
+        return self._metrics(self._response(self.jnp.asarray(K * self.scale)))
+
+    def _metrics(self, out) -> dict:
+        ang, dip = (np.asarray(v) for v in out)
+        st = self.settle
+        late = np.degrees(np.abs(ang[st:]).max(axis=(0, 1)))          # (nJ, 3)
+        early = np.degrees(np.abs(ang[:st]).max(axis=(0, 1))).max(-1)  # (nJ,)
+        peak = dip.max(axis=(0, 1, 3))                                  # (nJ,)
+        a_lim, e_lim, m_lim = self.limits
+        ratio = np.maximum.reduce([late.max(-1) / math.degrees(a_lim),
+                                   early / math.degrees(e_lim), peak / m_lim])
+        return {"worst_amplitude_deg": late.max(0).tolist(),
+                "nominal_amplitude_deg": late[0].tolist(),
+                "worst_early_deg": float(early.max()), "peak_dipole_Am2": float(peak.max()),
+                "worst_ratio": float(ratio.max()), "ratio_per_inertia": ratio.tolist()}
+
+
+def tune_minimax_table(mission, design, *, inertias=None, epochs=3, orbits: float = 16,
+                       settle_orbits: float = 3, angle_limit_deg: float = 0.8,
+                       early_limit_deg: float = 4.0, dipole_limit_Am2: float = 350.0,
+                       correction: str = "periodic", steps_per_orbit: int = 288,
+                       active: int | None = 8, rounds: int = 3, stages=DEFAULT_STAGES,
+                       field=None, progress: bool = True) -> Design:
+    """Tune a time-table gain for the worst response from ``x0`` along the field (module notes).
+
+    Parameters
+    ----------
+    mission : Mission or str
+        Its field is the one the table was made along (e.g.
+        ``load_mission("goce", field="igrf")``).
+    design : Design
+        A time table (``schedule="time"``, e.g. :func:`~robustmag.design_periodic_lqr` on that
+        mission).
+    inertias : array_like (n, 3, 3), optional
+        Default the nominal and the box vertices; the first is always in the problem.
+    epochs : int or array_like
+        Start epochs: ``k`` spread over a day, or offsets [s] from the field's epoch.
+    orbits, settle_orbits : float
+        Length of each response and the orbits after which ``angle_limit_deg`` applies.
+    angle_limit_deg, early_limit_deg, dipole_limit_Am2 : float
+        The goals of the ratios (module notes). Keep the dipole limit below the magnetorquer
+        saturation: the internal model is unsaturated.
+    correction : {"periodic", "table"}
+        What is tuned (module notes).
+    steps_per_orbit : int
+        Steps per orbit of the internal model.
+    active : int, sequence of int or None
+        Inertias besides the first in the first round: the ``active`` worst of the start, or
+        these indices into ``inertias`` (e.g. one per group of vertices that behave alike);
+        None: all.
+    rounds : int
+        Active-set rounds (module notes).
+    stages : sequence of (p, iterations)
+        Smoothing stages of the max, per round.
+    field : field object, optional
+        The field of the responses; default the mission's (``[field] model``).
+    progress : bool
+        tqdm bar over the iterations (stderr).
+
+    Returns
+    -------
+    Design
+        The tuned table; ``info`` holds the worst cases over all ``inertias`` before and after,
+        the rounds, the discretisation change and timings. Not a certificate.
+    """
+    from scipy.optimize import minimize
+
+    mission = load_mission(mission)
+    if not isinstance(design, Design):
+        raise InputError(f"design: expected a Design (a time table, e.g. design_periodic_lqr on a "
+                         f"mission with a non-periodic field), got {type(design).__name__}",
+                         "design")
+    if design.schedule != "time":
+        raise InputError(f"design: expected a time table (schedule 'time'), got schedule "
+                         f"{design.schedule!r}: tune a periodic gain with tune_minimax", "design")
+    if correction not in ("periodic", "table"):
+        raise InputError(f"correction: expected 'periodic' or 'table', got {correction!r}",
+                         "correction")
+    if inertias is None:
+        box = mission.spacecraft.inertia_box
+        inertias = np.concatenate([mission.spacecraft.inertia_kgm2[None], box.vertices()])
+    inertias = np.asarray(inertias, dtype=float)
+    if inertias.ndim != 3 or inertias.shape[1:] != (3, 3) or not np.all(np.isfinite(inertias)):
+        raise InputError(f"inertias: expected an array (n, 3, 3) of inertias [kg m^2], got shape "
+                         f"{inertias.shape}", "inertias")
+    E = _epochs(epochs)
+    orbits = _positive("orbits", orbits)
+    settle = float(settle_orbits)
+    if not (math.isfinite(settle) and 0 <= settle < orbits):
+        raise InputError(f"settle_orbits: expected 0 <= settle_orbits < orbits ({orbits:g}), got "
+                         f"{settle_orbits!r}", "settle_orbits")
+    limits = dict(angle_limit_deg=_positive("angle_limit_deg", angle_limit_deg),
+                  early_limit_deg=_positive("early_limit_deg", early_limit_deg),
+                  dipole_limit_Am2=_positive("dipole_limit_Am2", dipole_limit_Am2))
+    steps = _count("steps_per_orbit", steps_per_orbit, 8)
+    n_in = len(inertias)
+    chosen = None
+    if active is None:
+        act_n = n_in - 1
+    elif isinstance(active, (int, np.integer)) and not isinstance(active, bool):
+        act_n = min(_count("active", active, 0), n_in - 1)
+    else:
+        try:
+            chosen = sorted({0, *(int(i) for i in active)})
+        except (TypeError, ValueError):
+            chosen = None
+        if chosen is None or chosen[-1] >= n_in or chosen[0] < 0:
+            raise InputError(f"active: expected a number of inertias or indices into inertias "
+                             f"(0..{n_in - 1}), got {active!r}", "active")
+        act_n = len(chosen) - 1
+    rounds = _count("rounds", rounds)
+    stages = _stages(stages)
+    common = dict(epochs_s=E, orbits=orbits, settle_orbits=settle, correction=correction,
+                  field=field, **limits)
+
+    t0 = time.perf_counter()
+    full = TableMinimaxProblem(mission, design, inertias=inertias, steps_per_orbit=steps,
+                               **common)
+    P = np.zeros(full.npar)
+    before = full.metrics_of_parameters(P)
+    ratio = np.asarray(before["ratio_per_inertia"])
+    order = [int(i) for i in np.argsort(-ratio[1:]) + 1]
+    act = chosen if chosen is not None else sorted({0, *order[:act_n]})
+    history = []
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(total=rounds * sum(it for _, it in stages), desc="minimax table", leave=False,
+                   disable=None)
+    for rnd in range(rounds):
+        sub = TableMinimaxProblem(mission, design, inertias=inertias[act], steps_per_orbit=steps,
+                                  **common)
+        for p, iters in stages:
+            if iters == 0:
+                continue
+            f = sub.value_and_grad(p)
+
+            def fun(x):
+                v, g = f(sub.jnp.asarray(x))
+                return float(v), np.asarray(g, dtype=float)
+            res = minimize(fun, P, jac=True, method="L-BFGS-B", options={"maxiter": iters},
+                           callback=(lambda _x: bar.update(1)) if bar is not None else None)
+            if not np.all(np.isfinite(res.x)):
+                raise InputError("tune_minimax_table: the optimiser left the finite range (start "
+                                 "from a table whose loop is stable)", "design")
+            P = res.x
+            history.append({"round": rnd, "inertias": list(act), "p": p,
+                            "iterations": int(res.nit), "evaluations": int(res.nfev),
+                            "objective": float(res.fun), "message": str(res.message)})
+        ratio = np.asarray(full.metrics_of_parameters(P)["ratio_per_inertia"])
+        new = [i for i in np.argsort(-ratio) if i not in act and ratio[i] > ratio[act].max()][:4]
+        if not new:
+            break
+        act = sorted({*act, *(int(i) for i in new)})
+    if bar is not None:
+        bar.close()
+    Kt = full.gain(P)
+    after = full.metrics_of_parameters(P)
+    fine = TableMinimaxProblem(mission, design, inertias=inertias,
+                               steps_per_orbit=2 * full.steps_per_orbit,
+                               **common).metrics_of_parameters(P)
+    change = {"amplitude_deg": float(np.max(np.abs(np.subtract(fine["worst_amplitude_deg"],
+                                                               after["worst_amplitude_deg"])))),
+              "peak_dipole_Am2": abs(fine["peak_dipole_Am2"] - after["peak_dipole_Am2"])}
+    kind = {"periodic-lqr": "periodic-lqr+tuned", "lmi": "lmi+tuned"}.get(
+        design.kind, design.kind if design.kind.endswith("+tuned") else "custom")
+    parameters = {"field": design.parameters.get("field"),
+                  "tuned_from": {"kind": design.kind, "label": getattr(design, "label", ""),
+                                 "parameters": design.parameters},
+                  "inertias": inertias.tolist(), "epochs_s": E.tolist(), "orbits": orbits,
+                  "settle_orbits": settle, "correction": correction,
+                  "steps_per_orbit": full.steps_per_orbit,
+                  "active": act_n if chosen is None else chosen, "rounds": rounds, "stages": [list(s) for s in stages],
+                  **limits}
+    info = {"method": "minimax tuning of a time table (goal attainment along the field, L-BFGS, "
+                      "jax gradients)",
+            "before": before, "after": after, "rounds": history,
+            "discretisation_change": change, "seconds": time.perf_counter() - t0,
+            "certified": False}
+    return replace(design, K=Kt, kind=kind, parameters=parameters, info=info)
