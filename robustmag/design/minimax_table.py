@@ -23,7 +23,9 @@ the simulated epochs only).
 
 Inertias (``active``): one gradient costs about 0.5 s per inertia at the default settings, so the
 problem is solved on the nominal inertia and the ``active`` worst of the others; the result is
-evaluated on all of them and the worst ones not yet in the problem are added (``rounds``).
+evaluated on all of them and the worst ones not yet in the problem are added (``rounds``; a
+round whose optimiser stopped at its iteration limit is followed by another even when none is
+added).
 
 Internal model: steps of ``h = T / steps_per_orbit`` (rounded up to a multiple of the table's
 slots) on a grid from the field's epoch, so that the gain switches fall on step ends (the first
@@ -333,6 +335,7 @@ def tune_minimax_table(mission, design, *, inertias=None, epochs=3, orbits: floa
         bar = tqdm(total=rounds * sum(it for _, it in stages), desc="minimax table", leave=False,
                    disable=None)
     for rnd in range(rounds):
+        converged = True
         sub = TableMinimaxProblem(mission, design, inertias=inertias[act], steps_per_orbit=steps,
                                   **common)
         for p, iters in stages:
@@ -349,13 +352,14 @@ def tune_minimax_table(mission, design, *, inertias=None, epochs=3, orbits: floa
                 raise InputError("tune_minimax_table: the optimiser left the finite range (start "
                                  "from a table whose loop is stable)", "design")
             P = res.x
+            converged = converged and bool(res.success)
             history.append({"round": rnd, "inertias": list(act), "p": p,
                             "iterations": int(res.nit), "evaluations": int(res.nfev),
                             "objective": float(res.fun), "message": str(res.message)})
         ratio = np.asarray(full.metrics_of_parameters(P)["ratio_per_inertia"])
         new = [i for i in np.argsort(-ratio) if i not in act and ratio[i] > ratio[act].max()][:4]
-        if not new:
-            break
+        if not new and converged:
+            break                  # converged on the active set, and no inertia outside is worse
         act = sorted({*act, *(int(i) for i in new)})
     if bar is not None:
         bar.close()
