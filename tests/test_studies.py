@@ -40,6 +40,7 @@ def test_robustness_study_quick(tmp_path):
     assert all(r["verdict"] == "stable" for r in res["certificates"] if r["design"].startswith("LQR"))
 
 
+@pytest.mark.slow      # ~45 s; its pieces (designs, steady state, certificates, bound) are unit-tested
 def test_lqr_vs_lmi_study_quick(tmp_path):
     from robustmag.studies.lqr_vs_lmi import run
     out = run(tmp_path / "cmp", quick=True, progress=False)
