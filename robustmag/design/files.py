@@ -28,17 +28,31 @@ floor of 0.53 deg for any controller) and is not robust in the IGRF-14 field (do
 (0.61 deg worst, certified rho 0.31) but tumbles in IGRF-14."""
 
 
+RECOMMENDED_IN_FIELD = {("goce", "igrf"): "goce-igrf-minimax"}
+"""The recommended design of a shipped mission in a real field, ``rm.load_design("goce",
+field="igrf")``. GOCE in IGRF-14: the real-field study's LQR time table along IGRF-14, tuned
+minimax along it (a time table from the mission's epoch, 2026-01-01, over 27 orbits): no tumble
+in the nonlinear IGRF-14 Monte Carlo over the box (1596 runs), worst after the third orbit
+0.98 / 0.97 / 1.02 deg, joint-spectral-radius bound 0.82 over a day at the vertices
+(docs/designs.md, "Minimax tuning of a time table"). A table holds only for its field, epoch
+and span; in the package's dipole field use ``load_design("goce")``."""
+
+
 def shipped_designs() -> list[str]:
     """Names of the designs shipped with the package (e.g. ``"goce-tuned"``)."""
     return sorted(p.stem for p in DESIGNS_DIR.glob("*.json"))
 
 
-def designs_for(mission_name: str) -> dict:
-    """The shipped designs made for a mission, ``{name: Design}`` (e.g. GOCE's tuned design)."""
+def designs_for(mission_name: str, *, time_tables: bool = False) -> dict:
+    """The shipped designs made for a mission, ``{name: Design}`` (e.g. GOCE's tuned design).
+
+    Time tables (gains along one real field's prediction, ``schedule="time"``) only with
+    ``time_tables=True``: they have no periodic steady state or Floquet certificate, and fly only
+    in the field and over the span they were made for."""
     out = {}
     for name in shipped_designs():
         d = Design.load(DESIGNS_DIR / f"{name}.json")
-        if d.mission == mission_name:
+        if d.mission == mission_name and (time_tables or d.schedule != "time"):
             out[name] = d
     return out
 
@@ -55,7 +69,7 @@ def design_path(name: str) -> Path:
     return p
 
 
-def load_design(name_or_path: str | Path | Design) -> Design:
+def load_design(name_or_path: str | Path | Design, *, field: str | None = None) -> Design:
     """Load a design: a shipped name (see :func:`shipped_designs`) or the path of a JSON file.
 
     Parameters
@@ -65,6 +79,10 @@ def load_design(name_or_path: str | Path | Design) -> Design:
         (:data:`RECOMMENDED`, e.g. ``"goce"``), or path to a design file written by
         :meth:`Design.save <robustmag.design.common.Design.save>`. A :class:`Design` is returned
         unchanged.
+    field : str, optional
+        With a mission name: the recommended design for that field model
+        (:data:`RECOMMENDED_IN_FIELD`, e.g. ``load_design("goce", field="igrf")``); ``None`` or
+        ``"dipole"``: the package's periodic dipole (:data:`RECOMMENDED`).
 
     Raises
     ------
@@ -72,6 +90,16 @@ def load_design(name_or_path: str | Path | Design) -> Design:
         No such file and no shipped design of that name (the message lists the shipped ones), or
         a malformed file.
     """
+    if field is not None and field != "dipole":
+        key = (name_or_path, field)
+        if not isinstance(name_or_path, str) or key not in RECOMMENDED_IN_FIELD:
+            raise InputError(f"field={field!r}: expected a mission name with a recommended design "
+                             f"in that field, one of {sorted(RECOMMENDED_IN_FIELD)}, got "
+                             f"{name_or_path!r}", "field")
+        from dataclasses import replace
+        d = Design.load(design_path(RECOMMENDED_IN_FIELD[key]))
+        return replace(d, info={**d.info, "recommended_for": f"{name_or_path} (field {field})",
+                                "shipped_as": RECOMMENDED_IN_FIELD[key]})
     if isinstance(name_or_path, Design):
         return name_or_path
     if not isinstance(name_or_path, (str, Path)):

@@ -1,0 +1,76 @@
+"""The shipped GOCE design for IGRF-14 (goce-igrf-minimax, the recommended design in that field):
+what its file claims, re-computed by the package's own routes on a reduced set (its generator,
+studies/igrf_minimax_design.py, ran the full 1596-run Monte Carlo and the JSR at 32 vertices)."""
+
+import numpy as np
+import pytest
+
+import robustmag as rm
+from robustmag.errors import InputError
+from robustmag.model.field import field_for
+from robustmag.simulation.nonlinear import simulate_nonlinear
+
+
+@pytest.fixture(scope="module")
+def design():
+    return rm.load_design("goce", field="igrf")
+
+
+@pytest.fixture(scope="module")
+def igrf(goce):
+    return field_for(goce, "igrf")
+
+
+def test_file_says_what_it_is(design):
+    assert design.info["shipped_as"] == "goce-igrf-minimax"
+    assert design.schedule == "time" and design.kind == "periodic-lqr+tuned"
+    assert design.parameters["field"]["model"] == "igrf" and design.info["certified"] is False
+    mc = design.info["checks"]["monte_carlo_igrf"]
+    assert mc["n_runs"] == 1596 and mc["tumbled"] == 0 and mc["nominal_tumbled"] == 0
+    # 0.98 / 0.97 / 1.02 deg: the 1 deg goal of every axis is missed by 0.02 deg in yaw (the
+    # start, the LQR table, reached 1.53 deg); a guard against a regression, not the goal
+    assert max(mc["worst_after_orbit_3_deg"]) < 1.05
+    jsr = design.info["checks"]["joint_spectral_radius_igrf"]
+    assert jsr["verdict"] == "stable" and jsr["lower"] <= jsr["upper"] < 1
+    # the dipole-field recommendation is unchanged, and a time table is not one of the
+    # mission's periodic designs
+    assert rm.load_design("goce").schedule != "time"
+    from robustmag.design.files import designs_for
+    assert "goce-igrf-minimax" not in designs_for("goce")
+    assert "goce-igrf-minimax" in designs_for("goce", time_tables=True)
+
+
+def test_nonlinear_runs_at_the_vertices_stay_within_the_recorded_worst(goce, design, igrf):
+    # the nominal inertia and the 32 vertices at the Monte Carlo's three epochs, 16 orbits,
+    # saturation at 400 A m^2: part of the generator's runs, so within its worst
+    mc = design.info["checks"]["monte_carlo_igrf"]
+    box = goce.spacecraft.inertia_box
+    J = np.concatenate([goce.spacecraft.inertia_kgm2[None], box.vertices()])
+    worst, nominal = np.zeros(3), np.zeros(3)
+    for e in np.arange(3) * 86400.0 / 3:
+        r = simulate_nonlinear(goce, design, orbits=16, inertia=J, field=igrf, t0_s=e)
+        assert not np.any(r.tumbled)
+        late = r.orbit_amplitude_deg[:, 3:].max(axis=1)                   # after orbit 3
+        worst, nominal = np.maximum(worst, late[1:].max(0)), np.maximum(nominal, late[0])
+    assert np.all(worst <= np.asarray(mc["worst_after_orbit_3_deg"]) + 1e-9)
+    np.testing.assert_allclose(nominal, mc["nominal_after_orbit_3_deg"], rtol=1e-9)
+    assert worst.max() > 0.5                               # a real response, not a trivial one
+
+
+def test_joint_spectral_radius_at_the_recorded_worst_vertex(goce, design, igrf):
+    # alone, the recorded worst vertex gets a bound within the recorded one (0.697 against
+    # 0.825 in the 32-vertex run: there its Lyapunov SDP returned a looser, still valid bound)
+    jsr = design.info["checks"]["joint_spectral_radius_igrf"]
+    k = jsr["worst_vertex"]
+    J = goce.spacecraft.inertia_box.vertices()[[k]]
+    j = rm.joint_spectral_radius(goce, design, days=1.0, field=igrf, inertias=J)
+    assert j.verdict == "stable"
+    assert j.worst_lower <= j.worst_upper <= jsr["upper"] + 1e-9
+
+
+def test_field_recommendation_errors():
+    with pytest.raises(InputError, match="field"):
+        rm.load_design("goce", field="tilted-dipole")
+    with pytest.raises(InputError, match="field"):
+        rm.load_design("goce-tuned", field="igrf")
+    assert rm.load_design("goce", field="dipole").info["shipped_as"] == "goce-periodic-lmi"
