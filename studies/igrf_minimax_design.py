@@ -87,7 +87,8 @@ def main(argv=None):
                              "nominal_tumbled": s["nominal_tumbled"],
                              "worst_after_orbit_3_deg": np.asarray(s["worst_deg"]).tolist(),
                              "p95_after_orbit_3_deg": np.asarray(s["p95_deg"]).tolist(),
-                             "nominal_after_orbit_3_deg": np.asarray(s["nominal_worst_deg"]).tolist(),
+                             "nominal_after_orbit_3_deg":
+                                 np.asarray(s["nominal_worst_deg"]).tolist(),
                              "peak_dipole_Am2": float(np.max(mc.metrics["peak_dipole_Am2"])),
                              "seconds": t_mc},
         "joint_spectral_radius_igrf": {"days": 1.0, "inertias": "box vertices",

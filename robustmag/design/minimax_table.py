@@ -31,10 +31,10 @@ Internal model: steps of ``h = T / steps_per_orbit`` (rounded up to a multiple o
 slots) on a grid from the field's epoch, so that the gain switches fall on step ends (the first
 step of a response runs from its start epoch to the grid), each mapping the state with the
 degree-6 Taylor polynomial of the exact step exponential of the closed loop (field, gain and
-disturbance torque at the step's midpoint); the result records its worst cases before and after and how much they
-change with twice the steps. It is *not* a certificate: bound the joint spectral radius of the
-result (:func:`~robustmag.joint_spectral_radius`) and run the nonlinear Monte Carlo in the field
-before using it. The problem is not convex: a local optimum from the starting table.
+disturbance torque at the step's midpoint); the result records its worst cases before and after
+and how much they change with twice the steps. It is *not* a certificate: bound the joint
+spectral radius of the result (:func:`~robustmag.joint_spectral_radius`) and run the nonlinear
+Monte Carlo in the field before using it. The problem is not convex: a local optimum from the starting table.
 Theory and measurements: docs/designs.md ("Minimax tuning of a time table").
 """
 
@@ -132,7 +132,8 @@ class TableMinimaxProblem:
         self.limits = (math.radians(angle_limit_deg), math.radians(early_limit_deg),
                        float(dipole_limit_Am2))
         j = jnp.asarray
-        self._c = dict(hs=j(hs.T[:, :, None, None, None]), A=j(A), B=j(B), G=j(np.swapaxes(G, 0, 1)), Cb=j(np.swapaxes(Cb, 0, 1)),
+        self._c = dict(hs=j(hs.T[:, :, None, None, None]), A=j(A), B=j(B),
+                       G=j(np.swapaxes(G, 0, 1)), Cb=j(np.swapaxes(Cb, 0, 1)),
                        k=j(kidx.T), bw=j(np.swapaxes(bw, 0, 1)),
                        K0=j(self.K0), cs=j(self.colscale),
                        x0=j(np.broadcast_to(x0 / sc, (self.ne, self.nJ, self.nx)).copy()))
@@ -379,7 +380,8 @@ def tune_minimax_table(mission, design, *, inertias=None, epochs=3, orbits: floa
                   "inertias": inertias.tolist(), "epochs_s": E.tolist(), "orbits": orbits,
                   "settle_orbits": settle, "correction": correction,
                   "steps_per_orbit": full.steps_per_orbit,
-                  "active": act_n if chosen is None else chosen, "rounds": rounds, "stages": [list(s) for s in stages],
+                  "active": act_n if chosen is None else chosen, "rounds": rounds,
+                  "stages": [list(s) for s in stages],
                   **limits}
     info = {"method": "minimax tuning of a time table (goal attainment along the field, L-BFGS, "
                       "jax gradients)",
