@@ -34,7 +34,8 @@ degree-6 Taylor polynomial of the exact step exponential of the closed loop (fie
 disturbance torque at the step's midpoint); the result records its worst cases before and after
 and how much they change with twice the steps. It is *not* a certificate: bound the joint
 spectral radius of the result (:func:`~robustmag.joint_spectral_radius`) and run the nonlinear
-Monte Carlo in the field before using it. The problem is not convex: a local optimum from the starting table.
+Monte Carlo in the field before using it. The problem is not convex: a local optimum from the
+starting table.
 Theory and measurements: docs/designs.md ("Minimax tuning of a time table").
 """
 
