@@ -87,6 +87,39 @@ def _stages(stages):
     return out
 
 
+def _inertias(mission, inertias) -> np.ndarray:
+    """The problem's inertias (n, 3, 3): default the nominal one and the box vertices."""
+    if inertias is None:
+        box = mission.spacecraft.inertia_box
+        inertias = np.concatenate([mission.spacecraft.inertia_kgm2[None], box.vertices()])
+    inertias = np.asarray(inertias, dtype=float)
+    if inertias.ndim != 3 or inertias.shape[1:] != (3, 3) or not np.all(np.isfinite(inertias)):
+        raise InputError(f"inertias: expected an array (n, 3, 3) of inertias [kg m^2], got shape "
+                         f"{inertias.shape}", "inertias")
+    return inertias
+
+
+def _tuned_kind(design) -> str:
+    """Kind of a tuned design: ``"<kind>+tuned"`` for the LQR and LMI families."""
+    return {"periodic-lqr": "periodic-lqr+tuned", "lmi": "lmi+tuned"}.get(
+        design.kind, design.kind if design.kind.endswith("+tuned") else "custom")
+
+
+def _lbfgs(value_and_grad, jnp, P, iters, bar, failure):
+    """One smoothing stage: L-BFGS-B from ``P`` for ``iters`` iterations (``bar`` ticked per
+    iteration); InputError ``failure`` if it leaves the finite range."""
+    from scipy.optimize import minimize
+
+    def fun(x):
+        v, g = value_and_grad(jnp.asarray(x))
+        return float(v), np.asarray(g, dtype=float)
+    res = minimize(fun, P, jac=True, method="L-BFGS-B", options={"maxiter": iters},
+                   callback=(lambda _x: bar.update(1)) if bar is not None else None)
+    if not np.all(np.isfinite(res.x)):
+        raise InputError(failure, "design")
+    return res
+
+
 class MinimaxProblem:
     """The goal-attainment problem of :func:`tune_minimax` (its internal model, module notes).
 
@@ -275,8 +308,6 @@ def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
         The tuned gain; ``info`` holds the internal model's worst cases before and after, the
         objective per stage, the discretisation change and timings. Not certified: certify it.
     """
-    from scipy.optimize import minimize
-
     mission = load_mission(mission)
     if not isinstance(design, Design):
         raise InputError(f"design: expected a Design (e.g. design_periodic_lqr(...)), got "
@@ -288,13 +319,7 @@ def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
     if design.schedule not in ("orbit", "field"):
         raise InputError(f"design: expected schedule 'orbit' or 'field' (a periodic gain), got "
                          f"{design.schedule!r}: tune a time table with tune_minimax_table", "design")
-    if inertias is None:
-        box = mission.spacecraft.inertia_box
-        inertias = np.concatenate([mission.spacecraft.inertia_kgm2[None], box.vertices()])
-    inertias = np.asarray(inertias, dtype=float)
-    if inertias.ndim != 3 or inertias.shape[1:] != (3, 3) or not np.all(np.isfinite(inertias)):
-        raise InputError(f"inertias: expected an array (n, 3, 3) of inertias [kg m^2], got shape "
-                         f"{inertias.shape}", "inertias")
+    inertias = _inertias(mission, inertias)
     if field_xi_deg is None:
         field_xi_deg = (mission.orbit.xi_deg,)
     try:
@@ -331,16 +356,9 @@ def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
     for p, iters in stages:
         if iters == 0:
             continue
-        f = prob.value_and_grad(p)
-
-        def fun(x):
-            v, g = f(prob.jnp.asarray(x))
-            return float(v), np.asarray(g, dtype=float)
-        res = minimize(fun, P, jac=True, method="L-BFGS-B", options={"maxiter": iters},
-                       callback=(lambda _x: bar.update(1)) if bar is not None else None)
-        if not np.all(np.isfinite(res.x)):
-            raise InputError("tune_minimax: the optimiser left the finite range (start from a "
-                             "stable design)", "design")
+        res = _lbfgs(prob.value_and_grad(p), prob.jnp, P, iters, bar,
+                     "tune_minimax: the optimiser left the finite range (start from a stable "
+                     "design)")
         P = res.x
         history.append({"p": p, "iterations": int(res.nit), "objective": float(res.fun),
                         "message": str(res.message)})
@@ -355,8 +373,7 @@ def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
                                                                after["worst_amplitude_deg"])))),
               "peak_dipole_Am2": abs(fine["peak_dipole_Am2"] - after["peak_dipole_Am2"]),
               "rho": abs(fine["worst_rho"] - after["worst_rho"])}
-    kind = {"periodic-lqr": "periodic-lqr+tuned", "lmi": "lmi+tuned"}.get(
-        design.kind, design.kind if design.kind.endswith("+tuned") else "custom")
+    kind = _tuned_kind(design)
     parameters = {"tuned_from": {"kind": design.kind, "label": getattr(design, "label", ""),
                                  "parameters": design.parameters},
                   "field_xi_deg": xi, "inertias": inertias.tolist(), "steps_per_orbit": prob.S,

@@ -53,7 +53,7 @@ from ..model.allocation import weighted_projection
 from ..model.field import field_for
 from ..model.loop import PeriodicLoop, skew
 from .common import Design
-from .minimax import _count, _jax, _positive, _stages
+from .minimax import _count, _inertias, _jax, _lbfgs, _positive, _stages, _tuned_kind
 
 #: Default smoothing stages ``(p, iterations)`` of the max.
 DEFAULT_STAGES = ((16, 80),)
@@ -272,8 +272,6 @@ def tune_minimax_table(mission, design, *, inertias=None, epochs=3, orbits: floa
         The tuned table; ``info`` holds the worst cases over all ``inertias`` before and after,
         the rounds, the discretisation change and timings. Not a certificate.
     """
-    from scipy.optimize import minimize
-
     mission = load_mission(mission)
     if not isinstance(design, Design):
         raise InputError(f"design: expected a Design (a time table, e.g. design_periodic_lqr on a "
@@ -285,13 +283,7 @@ def tune_minimax_table(mission, design, *, inertias=None, epochs=3, orbits: floa
     if correction not in ("periodic", "table"):
         raise InputError(f"correction: expected 'periodic' or 'table', got {correction!r}",
                          "correction")
-    if inertias is None:
-        box = mission.spacecraft.inertia_box
-        inertias = np.concatenate([mission.spacecraft.inertia_kgm2[None], box.vertices()])
-    inertias = np.asarray(inertias, dtype=float)
-    if inertias.ndim != 3 or inertias.shape[1:] != (3, 3) or not np.all(np.isfinite(inertias)):
-        raise InputError(f"inertias: expected an array (n, 3, 3) of inertias [kg m^2], got shape "
-                         f"{inertias.shape}", "inertias")
+    inertias = _inertias(mission, inertias)
     E = _epochs(epochs)
     orbits = _positive("orbits", orbits)
     settle = float(settle_orbits)
@@ -343,16 +335,9 @@ def tune_minimax_table(mission, design, *, inertias=None, epochs=3, orbits: floa
         for p, iters in stages:
             if iters == 0:
                 continue
-            f = sub.value_and_grad(p)
-
-            def fun(x):
-                v, g = f(sub.jnp.asarray(x))
-                return float(v), np.asarray(g, dtype=float)
-            res = minimize(fun, P, jac=True, method="L-BFGS-B", options={"maxiter": iters},
-                           callback=(lambda _x: bar.update(1)) if bar is not None else None)
-            if not np.all(np.isfinite(res.x)):
-                raise InputError("tune_minimax_table: the optimiser left the finite range (start "
-                                 "from a table whose loop is stable)", "design")
+            res = _lbfgs(sub.value_and_grad(p), sub.jnp, P, iters, bar,
+                         "tune_minimax_table: the optimiser left the finite range (start from a "
+                         "table whose loop is stable)")
             P = res.x
             converged = converged and bool(res.success)
             history.append({"round": rnd, "inertias": list(act), "p": p,
@@ -373,8 +358,7 @@ def tune_minimax_table(mission, design, *, inertias=None, epochs=3, orbits: floa
     change = {"amplitude_deg": float(np.max(np.abs(np.subtract(fine["worst_amplitude_deg"],
                                                                after["worst_amplitude_deg"])))),
               "peak_dipole_Am2": abs(fine["peak_dipole_Am2"] - after["peak_dipole_Am2"])}
-    kind = {"periodic-lqr": "periodic-lqr+tuned", "lmi": "lmi+tuned"}.get(
-        design.kind, design.kind if design.kind.endswith("+tuned") else "custom")
+    kind = _tuned_kind(design)
     parameters = {"field": design.parameters.get("field"),
                   "tuned_from": {"kind": design.kind, "label": getattr(design, "label", ""),
                                  "parameters": design.parameters},
