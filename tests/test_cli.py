@@ -144,13 +144,33 @@ def test_design_options_and_json_output(capsys, tmp_path):
     assert code == 0 and d.kind == "wood-chen" and d.parameters["bandwidth"] == 3.0
 
 
-def test_design_periodic_lqr(capsys, tmp_path):
+def _recording(monkeypatch, module, name, result=None):
+    """Replace ``module.name`` by a wrapper that records its keyword arguments (and returns
+    ``result`` if given, else calls the real function and records what it returned)."""
+    import importlib
+    mod = importlib.import_module(module)
+    real, calls = getattr(mod, name), []
+
+    def wrapper(*args, **kwargs):
+        out = real(*args, **kwargs) if result is None else result
+        calls.append((kwargs, out))
+        return out
+    monkeypatch.setattr(mod, name, wrapper)
+    return calls
+
+
+def test_design_periodic_lqr(capsys, tmp_path, monkeypatch):
     out = tmp_path / "plqr.json"
+    calls = _recording(monkeypatch, "robustmag.design.periodic_lqr", "design_periodic_lqr")
     code, stdout, _ = cli(capsys, "design", "periodic-lqr", "goce", "--gain-input", "torque",
                           "--q1", "2", "--phases", "24", "--schedule", "field", "-o", out)
     assert code == 0 and "24 phases, field-phase" in stdout and "averaged" not in stdout
     d = rm.Design.load(out)
-    ref = rm.design_periodic_lqr("goce", gain_input="torque", q=(2, 1, 1), phases=24, schedule="field")
+    # the options reach design_periodic_lqr as given, and the file holds what it returned
+    (kw, ref), = calls
+    assert {k: kw[k] for k in ("gain_input", "phases", "schedule")} == {
+        "gain_input": "torque", "phases": 24, "schedule": "field"}
+    assert tuple(kw["q"]) == (2, 1, 1) and kw["W"] is None and kw["R"] is None
     assert d.kind == "periodic-lqr" and d.schedule == "field" and d.gain_input == "torque"
     np.testing.assert_allclose(d.K, ref.K, rtol=1e-12)
     code, _, err = cli(capsys, "design", "periodic-lqr", "goce", "--q1", "2", "-o", out)
@@ -179,9 +199,11 @@ def test_design_lmi_nominal_vertex(capsys, tmp_path):
     assert json.loads(stdout)["design"]["kind"] == "lmi"
 
 
-def test_design_lmi_is_the_plain_lmi_and_shipped_designs_load_by_name(capsys, tmp_path):
+def test_design_lmi_is_the_plain_lmi_and_shipped_designs_load_by_name(capsys, tmp_path,
+                                                                      monkeypatch):
     # 'design lmi' writes the pure LMI synthesis (kind "lmi"); the tuned GOCE design is a shipped
     # file that every command takes by name; --no-tuning is deprecated and changes nothing
+    calls = _recording(monkeypatch, "robustmag.design.lmi", "design_lmi")
     code, _, err = cli(capsys, "design", "lmi", "goce", "-o", tmp_path / "lmi.json")
     assert code == 0, err
     plain = rm.Design.load(tmp_path / "lmi.json")
@@ -190,8 +212,13 @@ def test_design_lmi_is_the_plain_lmi_and_shipped_designs_load_by_name(capsys, tm
     assert tuned.kind == "lmi+tuned"
     F = np.asarray(tuned.info["provenance"]["tuning"]["gain_factors"])
     assert np.allclose(tuned.K, plain.K * F, rtol=1e-7, atol=1e-12)
+    # --no-tuning: the same call of design_lmi (the synthesis is not re-run: its result is
+    # handed back), the same file
+    (kw_plain, made), = calls
+    again = _recording(monkeypatch, "robustmag.design.lmi", "design_lmi", result=made)
     code, _, err = cli(capsys, "design", "lmi", "goce", "--no-tuning", "-o", tmp_path / "lmi2.json")
     assert code == 0 and "deprecated" in err
+    assert [kw for kw, _ in again] == [kw_plain]
     assert np.array_equal(rm.Design.load(tmp_path / "lmi2.json").K, plain.K)
     code, out, err = cli(capsys, "certify", "goce", "goce-tuned", "--samples", "2",
                          "-o", tmp_path / "cert")
