@@ -91,12 +91,18 @@ def test_real_field_study_quick(tmp_path):
     names = [r["design"] for r in res["summary"]]
     assert names[:4] == ["thesis LQR (q1=13)", "goce-tuned", "periodic LQR",
                          "periodic LQR, torque input, field-phase"]
-    assert names[4].startswith("robust periodic LMI") and len(names) == 6
+    assert names[4].startswith("robust periodic LMI") and len(names) == 7
     assert names[5] == "LQR along the field (time table)"
+    assert names[6] == "recommended in IGRF-14 (minimax-tuned table)"
     assert len(res["field_error"]) == 16                      # the orbits of one day
     assert all(0.9 < r["RMS |b| ratio"] < 1.1 for r in res["field_error"])
     mc = [r for r in res["monte_carlo"] if r.get("box runs")]
-    assert len(mc) == 12 and {r["field"] for r in mc} == {"IGRF-14", "dipole"}
+    assert len(mc) == 13 and {r["field"] for r in mc} == {"IGRF-14", "dipole"}
+    # the recommended IGRF-14 table flies in IGRF-14 only (no periodic twin): n/a elsewhere
+    assert [r["field"] for r in mc if r["design"] == names[6]] == ["IGRF-14"]
+    rec = {r["design"]: r for r in res["summary"]}[names[6]]
+    assert rec["tumbled, dipole"] == rec["rho, dipole (vertices)"] == "n/a"
+    assert rec["tumbled, IGRF-14"] == "0/34" and rec["worst [deg], IGRF-14"] < 30
     assert all(r["box runs"] == 34 and 0 <= r["tumbled"] <= 34 for r in mc)
     floor = res["performance_bound"]["max_angle_deg"]
     assert 0 < floor < 1 and res["monte_carlo"][-1]["worst roll [deg]"] == floor
@@ -111,7 +117,9 @@ def test_real_field_study_quick(tmp_path):
     # twin's (the same recipe along each periodic field)
     assert inp["designs"][names[5]]["days"] >= 5 * 5370.0 / 86400.0
     assert "twin" in inp["designs"][names[5]]
-    assert {r["design"]: r["JSR verdict"] for r in res["certificates"]}[names[5]] == "stable"
+    verdicts = {r["design"]: r["JSR verdict"] for r in res["certificates"]}
+    assert verdicts[names[5]] == verdicts[names[6]] == "stable"
+    assert inp["designs"][names[6]]["call"] == "load_design('goce', field='igrf')"
 
 
 @pytest.mark.parametrize("kw, field", [({"orbits": 3.0}, "orbits"), ({"days": 0.01}, "days"),

@@ -437,6 +437,10 @@ def monte_carlo_report(mc, mission, design, folder, *, design_file=None, command
 
 # --------------------------------------------------------------------------- real-field study
 
+#: Table cell of a quantity that does not apply to a design.
+NA = "n/a"
+
+
 def _rpy(prefix: str, values, unit: str = "deg") -> dict:
     """``{"<prefix> roll [deg]": ..., pitch, yaw}`` from a 3-vector."""
     return {f"{prefix} {axis} [{unit}]": float(v) for axis, v in zip(plotting.AXES, values)}
@@ -492,15 +496,18 @@ def real_field_report(res: dict, mission, folder, *, command=None) -> Report:
         c, j = res["certificates"][name], res["jsr"][name]
         mi, md = res["monte_carlo"][name]["igrf"], res["monte_carlo"][name]["dipole"]
         rows.append({
-            "design": name, "rho, dipole (vertices)": c["dipole"]["worst_vertex_rho"],
-            f"worst rho, {n_mem} family fields": c["worst_rho"], "family verdict": c["verdict"],
+            "design": name,
+            "rho, dipole (vertices)": NA if c is None else c["dipole"]["worst_vertex_rho"],
+            f"worst rho, {n_mem} family fields": NA if c is None else c["worst_rho"],
+            "family verdict": NA if c is None else c["verdict"],
             "JSR upper (IGRF-14)": j["upper"], "JSR lower (IGRF-14)": j["lower"],
             "JSR verdict": j["verdict"],
             "tumbled, IGRF-14": f"{mi['n_tumbled']}/{mi['n_runs']}",
-            "tumbled, dipole": f"{md['n_tumbled']}/{md['n_runs']}",
+            "tumbled, dipole": NA if md is None else f"{md['n_tumbled']}/{md['n_runs']}",
             "worst [deg], IGRF-14": float(np.max(mi["worst_deg"])),
-            "worst [deg], dipole": float(np.max(md["worst_deg"])),
-            "above the LP floor [deg], dipole": float(np.max(md["worst_deg"])) - b_deg})
+            "worst [deg], dipole": NA if md is None else float(np.max(md["worst_deg"])),
+            "above the LP floor [deg], dipole": (NA if md is None
+                                                 else float(np.max(md["worst_deg"])) - b_deg)})
     rep.section("Summary")
     rep.table(rows, key="summary", digits=4, caption=(
         f"rho: largest Floquet spectral radius of the continuous loop over the {mc_in['vertices']}"
@@ -543,6 +550,8 @@ def real_field_report(res: dict, mission, folder, *, command=None) -> Report:
     for name, by_field in res["monte_carlo"].items():
         for key in ("igrf", "dipole"):
             st = by_field[key]
+            if st is None:                   # made along IGRF-14 only: no dipole run
+                continue
             mc_rows.append({"design": name, "field": "IGRF-14" if key == "igrf" else "dipole",
                             "box runs": st["n_runs"], "tumbled": st["n_tumbled"],
                             "diverged": st["n_diverged"], **_rpy("worst", st["worst_deg"]),
@@ -552,7 +561,9 @@ def real_field_report(res: dict, mission, folder, *, command=None) -> Report:
     mc_rows.append({"design": "LP floor (any controller, max over the axes)", "field": "dipole",
                     "worst roll [deg]": b_deg, "worst pitch [deg]": b_deg, "worst yaw [deg]": b_deg})
     f_orb = plotting.plot_orbit_amplitudes(
-        {name: {"IGRF-14": by["igrf"]["per_orbit_p95_deg"], "dipole": by["dipole"]["per_orbit_p95_deg"]}
+        {name: {label: by[key]["per_orbit_p95_deg"]
+                for key, label in (("igrf", "IGRF-14"), ("dipole", "dipole"))
+                if by[key] is not None}
          for name, by in res["monte_carlo"].items()}, fig_dir / "orbit_amplitudes.png",
         skip_orbits=skip, title="nonlinear Monte Carlo: IGRF-14 (solid) against the dipole (dashed)")
     rep.section("Nonlinear Monte Carlo in IGRF-14 and in the dipole")
@@ -571,6 +582,13 @@ def real_field_report(res: dict, mission, folder, *, command=None) -> Report:
     cert_rows = []
     for name, c in res["certificates"].items():
         j = res["jsr"][name]
+        if c is None:                        # made along IGRF-14 only: its JSR alone
+            cert_rows.append({"design": name, "dipole verdict": NA, "family verdict": NA,
+                              "JSR upper": j["upper"], "JSR lower": j["lower"],
+                              "JSR verdict": j["verdict"],
+                              "growth per orbit, actual IGRF-14 sequence": j["sequence_growth"],
+                              "JSR runtime [s]": j.get("runtime_s")})
+            continue
         worst = res["family_members"][c["worst_member"]]
         cert_rows.append({
             "design": name, "dipole verdict": c["dipole"]["verdict"],
@@ -610,14 +628,19 @@ def real_field_report(res: dict, mission, folder, *, command=None) -> Report:
            "certificate of its own). Its dipole and family columns certify the same recipe along "
            "each periodic field (the controller computes its gain along the field it predicts), "
            "and its dipole Monte Carlo flies that twin; its JSR and IGRF-14 Monte Carlo are of "
-           "the table itself." for name, opts in inp["designs"].items() if "twin" in opts])
+           "the table itself." for name, opts in inp["designs"].items() if "twin" in opts]
+        + [f"**{name}** — a gain table over time tuned along IGRF-14 from the mission's epoch "
+           f"({opts['call']}): it has no periodic twin, so no dipole or family certificate and "
+           "no dipole Monte Carlo (n/a); its JSR and IGRF-14 Monte Carlo are of the table itself."
+           for name, opts in inp["designs"].items() if "only_along" in opts])
 
     # ---- the bound
     bound_rows = []
     for name, by in res["monte_carlo"].items():
-        wd, wi = float(np.max(by["dipole"]["worst_deg"])), float(np.max(by["igrf"]["worst_deg"]))
+        wi = float(np.max(by["igrf"]["worst_deg"]))
+        wd = NA if by["dipole"] is None else float(np.max(by["dipole"]["worst_deg"]))
         bound_rows.append({"design": name, "LP floor [deg]": b_deg, "worst, dipole [deg]": wd,
-                           "above the floor, dipole [deg]": wd - b_deg,
+                           "above the floor, dipole [deg]": NA if wd == NA else wd - b_deg,
                            "worst, IGRF-14 [deg]": wi,
                            "above the floor, IGRF-14 [deg]": wi - b_deg})
     rep.section("How far from the best any controller could do")

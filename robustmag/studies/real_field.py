@@ -2,10 +2,11 @@
 
 Every design, certificate and result of the package so far uses the periodic dipole model
 (2.14) of the thesis (Introzzi 2010, see docs/references.md); docs/field.md describes the real
-field. For six GOCE designs -- the thesis's averaged LQR (q1 = 13), the shipped tuned design
+field. For seven GOCE designs -- the thesis's averaged LQR (q1 = 13), the shipped tuned design
 ``goce-tuned``, the periodic LQR (dipole input; and torque input scheduled on the measured field
 phase), the robust periodic LMI and the LQR solved along IGRF-14 itself (a time table of gains,
-:data:`FIELD_LQR`) -- this study reports
+:data:`FIELD_LQR`) -- and the design recommended in IGRF-14 (``load_design("goce",
+field="igrf")``, that table minimax-tuned along IGRF-14; IGRF-14 results only) this study reports
 
 * the error of the package's dipole against IGRF-14, orbit by orbit over one day (RMS
   magnitude ratio, direction error) and the periodic dipoles fitted to each orbit
@@ -35,7 +36,7 @@ import numpy as np
 from .. import validate
 from ..certify.robust import certify
 from ..design.bound import performance_bound
-from ..design.files import load_design
+from ..design.files import RECOMMENDED_IN_FIELD, load_design
 from ..design.lqr import design_lqr
 from ..design.periodic_lqr import design_periodic_lqr
 from ..errors import InfeasibleDesign, InputError, SolverFailure, VerificationError
@@ -62,6 +63,9 @@ QUICK = {"samples": 2, "epochs": 1, "orbits": 5.0, "jsr_days": 0.25, "jsr_vertic
 #: ``axis_weights`` and the input weight by ``R_scale``; ``integral``: integrated angles.
 FIELD_LQR = {"gain_input": "torque", "phases": 48, "axis_weights": (30.0, 1.0, 1.0),
              "R_scale": 1.0, "integral": ()}
+#: Study name of the shipped design recommended in IGRF-14 (``load_design(name, field="igrf")``,
+#: for the missions that have one).
+RECOMMENDED_IGRF_NAME = "recommended in IGRF-14 (minimax-tuned table)"
 FIELDS = ("igrf", "dipole")
 FIELD_NAMES = {"igrf": "IGRF-14", "dipole": "package dipole"}
 
@@ -137,7 +141,9 @@ def designs_to_study(mission, *, quick: bool = False, field=None, days=None) -> 
     (:data:`LMI_SETTINGS`; with ``quick`` at the nominal inertia only, which is fast but not
     robust over the box). With a ``field`` that is not periodic, also the LQR along that field
     (:func:`field_lqr`, a time table over ``days`` from its epoch), whose twin in a periodic
-    field is the same recipe along that field.
+    field is the same recipe along that field, and, for a mission with a design recommended in
+    IGRF-14 (:data:`~robustmag.design.files.RECOMMENDED_IN_FIELD`), that shipped design (its
+    settings carry ``only_along``: no twin, so no dipole certificate or dipole Monte Carlo).
     """
     from ..design.lmi import design_lmi      # cvxpy: imported when the study runs
 
@@ -165,6 +171,12 @@ def designs_to_study(mission, *, quick: bool = False, field=None, days=None) -> 
             lambda: field_lqr(mission, field, days, st),
             {"call": "design_periodic_lqr along the field", **st, "days": days,
              "twin": "the same recipe along each periodic field (dipole, family members)"})
+        if (mission.name, "igrf") in RECOMMENDED_IN_FIELD:
+            out[RECOMMENDED_IGRF_NAME] = (
+                lambda: load_design(mission.name, field="igrf"),
+                {"call": f"load_design({mission.name!r}, field='igrf')",
+                 "only_along": "IGRF-14 from the mission's epoch (a tuned table: no periodic "
+                               "twin, no dipole certificate or dipole Monte Carlo)"})
     return out
 
 
@@ -354,8 +366,9 @@ def compute(mission="goce", *, quick: bool = False, samples: int = 500, orbits: 
         step(f"{name}: design", t0)
         t0 = time.perf_counter()
         bar.set_postfix_str(f"{name}: certificates", refresh=False)
-        twin = _twin(mission, opts) if d.schedule == "time" else None
-        certs[name] = _family_row(mission, d, members, twin)
+        only_igrf = "only_along" in opts      # no periodic twin: IGRF-14 results only
+        twin = _twin(mission, opts) if d.schedule == "time" and not only_igrf else None
+        certs[name] = None if only_igrf else _family_row(mission, d, members, twin)
         step(f"{name}: certificates", t0)
         t0 = time.perf_counter()
         bar.set_postfix_str(f"{name}: joint spectral radius", refresh=False)
@@ -363,6 +376,10 @@ def compute(mission="goce", *, quick: bool = False, samples: int = 500, orbits: 
         step(f"{name}: joint spectral radius", t0)
         mcs[name] = {}
         for key in FIELDS:
+            if only_igrf and key != "igrf":
+                mcs[name][key] = None
+                bar.update(1)
+                continue
             t0 = time.perf_counter()
             bar.set_postfix_str(f"{name}: Monte Carlo ({FIELD_NAMES[key]})", refresh=False)
             # a time table along IGRF-14 flies in IGRF-14; in the dipole its twin (the same
