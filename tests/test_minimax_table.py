@@ -100,6 +100,7 @@ def test_tuning_lowers_the_worst_ratio_and_the_package_agrees(real, table, inert
                               active=1, rounds=1, progress=False, **LIMITS)
     assert d.schedule == "time" and d.K.shape == table.K.shape
     assert d.kind == "periodic-lqr+tuned" and d.info["certified"] is False
+    assert d.info["internal_jsr"] is None and d.parameters["orbit_map_limit"] is None
     before, after = d.info["before"], d.info["after"]
     assert after["worst_ratio"] < 0.9 * before["worst_ratio"]
     # the recorded worst cases are those of the returned table, by the package's simulation
@@ -133,3 +134,50 @@ def test_bad_input(real, table, inertias):
     with pytest.raises(InputError):
         rm.tune_minimax_table(real, table, inertias=inertias, epochs=[0.0], orbits=40,
                               progress=False)
+
+
+def test_orbit_maps_match_the_joint_spectral_radius_maps(real, table, inertias):
+    """The internal one-orbit maps (Taylor steps with the field at the step midpoints, scaled
+    states) against the maps of rm.joint_spectral_radius (its own integrator; its resolution
+    estimate is ~1e-5 here), two windows: 6e-4 at 480 steps per orbit, and the midpoint rule's
+    second order (error / 4 with twice the steps) shows that the difference is the internal
+    model's step error, not a wrong map."""
+    T = real.orbit.period_s
+    j = rm.joint_spectral_radius(real, table, days=2.001 * T / 86400.0, inertias=inertias,
+                                 progress=False)
+    assert j.map_error.max() < 1e-4
+    errs = []
+    for steps in (480, 960):
+        prob = _problem(real, table, inertias, [0.0], map_orbits=2, map_limit=1.0,
+                        steps_per_orbit=steps)
+        M = np.asarray(prob.orbit_maps(prob.jnp.asarray(prob.K0)))      # (W, nJ, 6, 6)
+        sc = prob.scale
+        Mj = np.swapaxes(j.maps, 0, 1) / sc[:, None] * sc[None, :]     # scaled states
+        assert M.shape == Mj.shape == (2, len(inertias), 6, 6)
+        errs.append(np.max(np.linalg.norm(M - Mj, 2, axis=(-2, -1))
+                           / np.linalg.norm(Mj, 2, axis=(-2, -1))))
+    assert errs[0] < 1e-3 and 3.5 < errs[0] / errs[1] < 4.5
+
+
+def test_the_orbit_map_goal_lowers_the_internal_joint_spectral_radius(real, table, inertias):
+    """With a tight goal on the one-orbit maps' P-norms the tuning lowers the maps' JSR bound
+    (recorded before and after at every inertia), which the package's JSR confirms."""
+    T = real.orbit.period_s
+    kw = dict(inertias=inertias, epochs=[0.0], orbits=2, settle_orbits=1, steps_per_orbit=240,
+              stages=((8, 10),), active=None, rounds=1, progress=False, **LIMITS)
+    d = rm.tune_minimax_table(real, table, orbit_map_limit=0.2, map_days=3.001 * T / 86400.0,
+                              **kw)
+    rec = d.info["internal_jsr"]
+    before_up, after_up = rec["before"]["worst_upper"], rec["after"]["worst_upper"]
+    assert rec["orbits"] == 3 and len(rec["after"]["upper"]) == len(inertias)
+    assert after_up < 0.9 * before_up
+    j = rm.joint_spectral_radius(real, d, days=3.001 * T / 86400.0, inertias=inertias,
+                                 progress=False)
+    assert j.worst_upper == pytest.approx(after_up, rel=2e-2)
+
+
+def test_bad_orbit_map_settings(real, table):
+    with pytest.raises(InputError, match="orbit_map_limit"):
+        rm.tune_minimax_table(real, table, orbit_map_limit=-1.0, progress=False)
+    with pytest.raises(InputError, match="map_days"):
+        rm.tune_minimax_table(real, table, orbit_map_limit=0.9, map_days=0.01, progress=False)

@@ -85,7 +85,7 @@ class TableMinimaxProblem:
 
     def __init__(self, mission, design, *, inertias, epochs_s, orbits, settle_orbits,
                  angle_limit_deg, early_limit_deg, dipole_limit_Am2, correction,
-                 steps_per_orbit, field=None):
+                 steps_per_orbit, field=None, map_limit=None, map_orbits=0):
         jax, jnp = _jax()
         self.jax, self.jnp = jax, jnp
         fld = field_for(mission) if field is None else field
@@ -110,14 +110,7 @@ class TableMinimaxProblem:
         hs[:, 0] = first
         ends = E[:, None] + np.cumsum(hs, axis=1)
         tm = ends - 0.5 * hs                                                # step midpoints
-        b = np.asarray(self.field(tm.ravel()), dtype=float).reshape(self.ne, self.S, 3)
-        if design.gain_input == "torque":
-            G = weighted_projection(loop.q, b)                         # torque of the command
-            Cb = skew(b) / np.einsum("esi,esi->es", b, b)[..., None, None] @ G   # its dipole
-        else:              # dipole gain: torque = m x b = -[b]x m, the dipole is the command
-            G = -skew(b)
-            Cb = np.broadcast_to(np.eye(3), G.shape)
-        kidx = loop.phase_index(tm.ravel()).reshape(self.ne, self.S)   # InputError off the table
+        G, Cb, kidx = self._input_maps(loop, design, tm)
         w = loop.disturbance_torque(tm.ravel()).reshape(self.nJ, self.ne, self.S, 3)
         sc = np.ones(self.nx)
         sc[3:6] = mission.orbit.rate_rad_s
@@ -138,6 +131,34 @@ class TableMinimaxProblem:
                        k=j(kidx.T), bw=j(np.swapaxes(bw, 0, 1)),
                        K0=j(self.K0), cs=j(self.colscale),
                        x0=j(np.broadcast_to(x0 / sc, (self.ne, self.nJ, self.nx)).copy()))
+        # one-orbit maps of the windows [i T, (i + 1) T) from the field's epoch (on the grid)
+        self.map_orbits = int(map_orbits)
+        self.map_limit = None if map_limit is None else float(map_limit)
+        if self.map_orbits:
+            tw = (np.arange(self.map_orbits)[:, None] * spo + np.arange(spo)[None] + 0.5) * h
+            Gw, _, kw = self._input_maps(loop, design, tw)
+            self._c.update(wG=j(np.swapaxes(Gw, 0, 1)), wk=j(kw.T))
+            self.set_lyapunov(np.broadcast_to(np.eye(self.nx), (self.nJ, self.nx, self.nx)))
+
+    @staticmethod
+    def _input_maps(loop, design, t):
+        """Torque and dipole maps of the command (..., 3, 3) and the gain slots at times t."""
+        b = np.asarray(loop.field(t.ravel()), dtype=float).reshape(*t.shape, 3)
+        if design.gain_input == "torque":
+            G = weighted_projection(loop.q, b)                         # torque of the command
+            Cb = skew(b) / np.einsum("...i,...i->...", b, b)[..., None, None] @ G  # its dipole
+        else:              # dipole gain: torque = m x b = -[b]x m, the dipole is the command
+            G = -skew(b)
+            Cb = np.broadcast_to(np.eye(3), G.shape)
+        kidx = loop.phase_index(t.ravel()).reshape(t.shape)           # InputError off the table
+        return G, Cb, kidx
+
+    def set_lyapunov(self, P):
+        """Lyapunov matrices (nJ, nx, nx) [scaled states] of the maps' norms ``||M||_P``."""
+        P = np.asarray(P, dtype=float)
+        L = np.linalg.cholesky(0.5 * (P + np.swapaxes(P, 1, 2)))            # P = L L^T
+        self._c.update(wL=self.jnp.asarray(np.swapaxes(L, 1, 2)),
+                       wLi=self.jnp.asarray(np.linalg.inv(np.swapaxes(L, 1, 2))))
 
     # ------------------------------------------------------------------ parameters
     def _table(self, P):
@@ -154,7 +175,36 @@ class TableMinimaxProblem:
 
     # ------------------------------------------------------------------ internal model
     def _quantities(self, P):
-        return self._response(self._table(P))
+        K = self._table(P)
+        ang, dip = self._response(K)
+        return ang, dip, (self._map_norms(K) if self.map_orbits else None)
+
+    def _exp(self, hZ, degree):
+        """Degree-``degree`` Taylor polynomial of exp(hZ) (Horner)."""
+        eye = self.jnp.eye(self.nx)
+        E = eye
+        for k in range(degree, 0, -1):
+            E = eye + hZ / k @ E
+        return E
+
+    def orbit_maps(self, K):
+        """One-orbit maps (W, nJ, nx, nx) [scaled states] of the scaled table K."""
+        jax, jnp, c = self.jax, self.jnp, self._c
+        F = c["wG"] @ K[c["wk"]]                                        # (spo, W, 3, nx)
+        hZ = self.h * (c["A"][None, None] - jnp.einsum("jik,swkl->swjil", c["B"], F))
+        E = self._exp(hZ, TAYLOR_DEGREE)
+
+        def step(M, Es):
+            return Es @ M, None
+        M0 = jnp.broadcast_to(jnp.eye(self.nx), E.shape[1:])
+        M, _ = jax.lax.scan(step, M0, E, unroll=8)
+        return M
+
+    def _map_norms(self, K):
+        """``||M_i||_P`` (W, nJ) of the one-orbit maps in the metrics of :meth:`set_lyapunov`."""
+        c = self._c
+        N = c["wL"] @ self.orbit_maps(K) @ c["wLi"]
+        return self.jnp.sqrt(self.jnp.linalg.eigvalsh(self.jnp.swapaxes(N, -1, -2) @ N)[..., -1])
 
     def _response(self, K):
         """Angles (S, ne, nJ, 3) and |dipole| of the scaled table K from x0."""
@@ -163,10 +213,8 @@ class TableMinimaxProblem:
         F = c["G"] @ Ks                                                 # torque = -F x
         Fm = c["Cb"] @ Ks                                               # dipole = -Fm x
         hZ = c["hs"] * (c["A"][None, None] - jnp.einsum("jik,sekl->sejil", c["B"], F))
+        E = self._exp(hZ, TAYLOR_DEGREE)                                # exp(hZ)
         eye = jnp.eye(nx)
-        E = eye                                                         # exp(hZ), Horner
-        for k in range(TAYLOR_DEGREE, 0, -1):
-            E = eye + hZ / k @ E
         Ph = eye                                                        # (exp(hZ) - I)/(hZ)
         for k in range(TAYLOR_DEGREE + 1, 1, -1):
             Ph = eye + hZ / k @ Ph
@@ -186,10 +234,12 @@ class TableMinimaxProblem:
         """Log of the ``p``-norm of all ratios: a smooth upper bound of the log of their max."""
         jnp = self.jnp
         a_lim, e_lim, m_lim = self.limits
-        ang, dip = self._quantities(P)
+        ang, dip, mn = self._quantities(P)
         st = self.settle
-        r = jnp.concatenate([(ang[st:] / a_lim).ravel(), (ang[:st] / e_lim).ravel(),
-                             (dip / m_lim).ravel()])
+        parts = [(ang[st:] / a_lim).ravel(), (ang[:st] / e_lim).ravel(), (dip / m_lim).ravel()]
+        if mn is not None and self.map_limit is not None:
+            parts.append((mn / self.map_limit).ravel())
+        r = jnp.concatenate(parts)
         r2 = r ** 2 + 1e-30
         top = self.jax.lax.stop_gradient(jnp.max(r2))
         return 0.5 * jnp.log(top) + 0.5 / p * jnp.log(jnp.sum((r2 / top) ** p))
@@ -207,21 +257,45 @@ class TableMinimaxProblem:
         K = np.asarray(K, dtype=float)
         if K.shape != self.K0.shape:
             raise InputError(f"K: expected a table of shape {self.K0.shape}, got {K.shape}", "K")
-        return self._metrics(self._response(self.jnp.asarray(K * self.scale)))
+        Ks = self.jnp.asarray(K * self.scale)
+        return self._metrics((*self._response(Ks),
+                              self._map_norms(Ks) if self.map_orbits else None))
 
     def _metrics(self, out) -> dict:
-        ang, dip = (np.asarray(v) for v in out)
+        ang, dip = (np.asarray(v) for v in out[:2])
         st = self.settle
         late = np.degrees(np.abs(ang[st:]).max(axis=(0, 1)))          # (nJ, 3)
         early = np.degrees(np.abs(ang[:st]).max(axis=(0, 1))).max(-1)  # (nJ,)
         peak = dip.max(axis=(0, 1, 3))                                  # (nJ,)
         a_lim, e_lim, m_lim = self.limits
-        ratio = np.maximum.reduce([late.max(-1) / math.degrees(a_lim),
-                                   early / math.degrees(e_lim), peak / m_lim])
+        ratios = [late.max(-1) / math.degrees(a_lim), early / math.degrees(e_lim), peak / m_lim]
+        extra = {}
+        if out[2] is not None:
+            mn = np.asarray(out[2]).max(axis=0)                         # (nJ,)
+            extra = {"orbit_map_norm_per_inertia": mn.tolist()}
+            if self.map_limit is not None:
+                ratios.append(mn / self.map_limit)
+        ratio = np.maximum.reduce(ratios)
         return {"worst_amplitude_deg": late.max(0).tolist(),
                 "nominal_amplitude_deg": late[0].tolist(),
                 "worst_early_deg": float(early.max()), "peak_dipole_Am2": float(peak.max()),
-                "worst_ratio": float(ratio.max()), "ratio_per_inertia": ratio.tolist()}
+                "worst_ratio": float(ratio.max()), "ratio_per_inertia": ratio.tolist(), **extra}
+
+
+def _lyapunov(problem, P) -> dict:
+    """Set ``problem``'s map metrics to the CQLF of each inertia's one-orbit maps (internal
+    model) of the parameters P; return those JSR bounds per inertia."""
+    from .jsr import joint_spectral_radius_bounds
+    M = np.asarray(problem.orbit_maps(problem._table(problem.jnp.asarray(P, dtype=float))))
+    up, lo, Ps = [], [], []
+    for j in range(M.shape[1]):
+        b = joint_spectral_radius_bounds(M[:, j], lower_length=2, tol=1e-3)
+        up.append(float(b.upper))
+        lo.append(float(b.lower))
+        Ps.append(np.eye(problem.nx) if b.P is None else np.asarray(b.P, dtype=float))
+    problem.lyapunov = np.array(Ps)
+    problem.set_lyapunov(problem.lyapunov)
+    return {"upper": up, "lower": lo, "worst_upper": max(up), "worst_lower": max(lo)}
 
 
 def tune_minimax_table(mission, design, *, inertias=None, epochs=3, orbits: float = 16,
@@ -229,6 +303,7 @@ def tune_minimax_table(mission, design, *, inertias=None, epochs=3, orbits: floa
                        early_limit_deg: float = 4.0, dipole_limit_Am2: float = 350.0,
                        correction: str = "periodic", steps_per_orbit: int = 288,
                        active: int | None = 8, rounds: int = 3, stages=DEFAULT_STAGES,
+                       orbit_map_limit: float | None = None, map_days: float = 1.0,
                        field=None, progress: bool = True) -> Design:
     """Tune a time-table gain for the worst response from ``x0`` along the field (module notes).
 
@@ -261,6 +336,16 @@ def tune_minimax_table(mission, design, *, inertias=None, epochs=3, orbits: floa
         Active-set rounds (module notes).
     stages : sequence of (p, iterations)
         Smoothing stages of the max, per round.
+    orbit_map_limit : float, optional
+        Also a goal on the loop's stability: every one-orbit map ``M_i`` of the ``map_days``
+        days of orbits from the field's epoch (the windows of
+        :func:`~robustmag.joint_spectral_radius`) at every inertia of the problem has
+        ``||M_i||_P / orbit_map_limit`` as a ratio, with ``P`` the common quadratic Lyapunov
+        function of that inertia's maps at the start of the round (so the result's JSR upper
+        bound in the internal model is at most that norm); ``info["internal_jsr"]`` records
+        those bounds at every inertia before and after. None: no such goal.
+    map_days : float
+        Days of one-orbit maps (the JSR's span; the table must cover them).
     field : field object, optional
         The field of the responses; default the mission's (``[field] model``).
     progress : bool
@@ -311,13 +396,24 @@ def tune_minimax_table(mission, design, *, inertias=None, epochs=3, orbits: floa
         act_n = len(chosen) - 1
     rounds = _count("rounds", rounds)
     stages = _stages(stages)
+    map_limit = (None if orbit_map_limit is None
+                 else _positive("orbit_map_limit", orbit_map_limit))
+    map_days = _positive("map_days", map_days)
+    n_maps = int(math.floor(map_days * DAY_S / mission.orbit.period_s * (1 + 1e-12)))
+    if map_limit is None:
+        n_maps = 0
+    elif n_maps < 1:
+        raise InputError(f"map_days: expected at least one orbit "
+                         f"({mission.orbit.period_s / DAY_S:.4g} days), got {map_days:g}",
+                         "map_days")
     common = dict(epochs_s=E, orbits=orbits, settle_orbits=settle, correction=correction,
-                  field=field, **limits)
+                  field=field, map_limit=map_limit, map_orbits=n_maps, **limits)
 
     t0 = time.perf_counter()
     full = TableMinimaxProblem(mission, design, inertias=inertias, steps_per_orbit=steps,
                                **common)
     P = np.zeros(full.npar)
+    jsr_before = _lyapunov(full, P) if n_maps else None
     before = full.metrics_of_parameters(P)
     ratio = np.asarray(before["ratio_per_inertia"])
     order = [int(i) for i in np.argsort(-ratio[1:]) + 1]
@@ -332,6 +428,10 @@ def tune_minimax_table(mission, design, *, inertias=None, epochs=3, orbits: floa
         converged = True
         sub = TableMinimaxProblem(mission, design, inertias=inertias[act], steps_per_orbit=steps,
                                   **common)
+        if n_maps:
+            if rnd:
+                _lyapunov(full, P)                   # the round's P: the CQLF of its start
+            sub.set_lyapunov(full.lyapunov[act])
         for p, iters in stages:
             if iters == 0:
                 continue
@@ -351,6 +451,7 @@ def tune_minimax_table(mission, design, *, inertias=None, epochs=3, orbits: floa
     if bar is not None:
         bar.close()
     Kt = full.gain(P)
+    jsr_after = _lyapunov(full, P) if n_maps else None
     after = full.metrics_of_parameters(P)
     fine = TableMinimaxProblem(mission, design, inertias=inertias,
                                steps_per_orbit=2 * full.steps_per_orbit,
@@ -366,11 +467,15 @@ def tune_minimax_table(mission, design, *, inertias=None, epochs=3, orbits: floa
                   "settle_orbits": settle, "correction": correction,
                   "steps_per_orbit": full.steps_per_orbit,
                   "active": act_n if chosen is None else chosen, "rounds": rounds,
-                  "stages": [list(s) for s in stages],
-                  **limits}
+                  "stages": [list(s) for s in stages], "orbit_map_limit": map_limit,
+                  "map_days": map_days, **limits}
     info = {"method": "minimax tuning of a time table (goal attainment along the field, L-BFGS, "
                       "jax gradients)",
             "before": before, "after": after, "rounds": history,
+            "internal_jsr": None if not n_maps else {
+                "orbits": n_maps, "before": jsr_before, "after": jsr_after,
+                "note": "bounds on the internal model's one-orbit maps (Taylor steps), not a "
+                        "certificate: use joint_spectral_radius"},
             "discretisation_change": change, "seconds": time.perf_counter() - t0,
             "certified": False}
     return replace(design, K=Kt, kind=kind, parameters=parameters, info=info)
