@@ -4,8 +4,9 @@ Starts from the real-field study's LQR along IGRF-14 (torque input, 48 slots per
 table over the study's span from the mission epoch), tunes a correction periodic in the orbit
 with ``rm.tune_minimax_table`` for the worst linear response from x0 at the study's three start
 epochs (16 orbits; |angle| after orbit 3 <= 0.8 deg, before <= 8 deg, dipole <= 380 A m^2,
-RUNS) over the nominal inertia and the box vertices (active set started from one
-vertex of each group of four that behave alike), then checks it on what it was not
+RUNS; the second run also holds the one-orbit maps of a day in their common quadratic Lyapunov
+metric: ``orbit_map_limit``) over the nominal inertia and the box vertices (active set started
+from one vertex of each group of four that behave alike), then checks it on what it was not
 tuned on: the nonlinear Monte Carlo in IGRF-14 (500 random inertias + 32 vertices + nominal,
 3 epochs, 16 orbits, saturation) and the joint spectral radius over a day of IGRF-14 orbits at
 the vertices; both are recorded in the file. Needs jax (``pip install "robustmag[minimax]"``).
@@ -31,11 +32,13 @@ EPOCHS, ORBITS, SAMPLES, SEED = 3, 16, 500, 0
 TUNING = dict(epochs=EPOCHS, orbits=ORBITS, settle_orbits=3, angle_limit_deg=0.8,
               early_limit_deg=8.0, correction="periodic", steps_per_orbit=288,
               active=[1, 5, 9, 13, 17, 21, 25, 29])
-# (dipole limit [A m^2], rounds, stages). One run: its nonlinear Monte Carlo reached 1.02 deg
-# yaw; a second run from it (dipole limit 450, two rounds of (32, 60), (64, 60), 13 inertias)
-# brought the internal model to 0.83 deg on every axis but overfitted: nonlinear Monte Carlo
-# 1.04 deg roll and a joint spectral radius of 1.29-1.40 at a vertex (unstable), so it is not run
-RUNS = ((380.0, 1, ((16, 100),)),)
+# (dipole limit [A m^2], rounds, stages, orbit_map_limit). The first run alone: nonlinear Monte
+# Carlo 0.98 / 0.97 / 1.02 deg, JSR 0.82. The second, with the goal on the one-orbit maps:
+# 0.86 / 0.92 / 0.97 deg, JSR 0.75. Without that goal, more tuning overfitted the three x0
+# responses: 40 more iterations gave 0.87 / 0.90 / 0.94 deg but a JSR of 1.49 (a one-orbit map
+# of the day growing at every inertia); a run with dipole limit 450, (32, 60), (64, 60), 13
+# inertias: 1.04 deg roll and a JSR of 1.29-1.40
+RUNS = ((380.0, 1, ((16, 100),), None), (380.0, 2, ((16, 25),), 0.8))
 
 
 def main(argv=None):
@@ -63,10 +66,11 @@ def main(argv=None):
         else:
             d = field_lqr(m, igrf, span)
             start, t_lqr, runs, todo = d.label, time.perf_counter() - t0, [], RUNS
-        for dip, rounds, stages in todo:
+        for dip, rounds, stages, map_limit in todo:
             d = rm.tune_minimax_table(m, d, field=igrf, dipole_limit_Am2=dip, rounds=rounds,
-                                      stages=stages, **TUNING)
-            runs.append({"dipole_limit_Am2": dip, "rounds": d.info["rounds"],
+                                      stages=stages, orbit_map_limit=map_limit, **TUNING)
+            runs.append({"dipole_limit_Am2": dip, "orbit_map_limit": map_limit,
+                         "internal_jsr": d.info["internal_jsr"], "rounds": d.info["rounds"],
                          "stages": [list(st) for st in stages], "before": d.info["before"],
                          "after": d.info["after"],
                          "discretisation_change": d.info["discretisation_change"],

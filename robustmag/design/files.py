@@ -33,7 +33,7 @@ RECOMMENDED_IN_FIELD = {("goce", "igrf"): "goce-igrf-minimax"}
 field="igrf")``. GOCE in IGRF-14: the real-field study's LQR time table along IGRF-14, tuned
 minimax along it (a time table from the mission's epoch, 2026-01-01, over 27 orbits): no tumble
 in the nonlinear IGRF-14 Monte Carlo over the box (1596 runs), worst after the third orbit
-0.98 / 0.97 / 1.02 deg, joint-spectral-radius bound 0.82 over a day at the vertices
+0.86 / 0.92 / 0.97 deg, joint-spectral-radius bound 0.75 over a day at the vertices
 (docs/designs.md, "Minimax tuning of a time table"). A table holds only for its field, epoch
 and span; in the package's dipole field use ``load_design("goce")``."""
 

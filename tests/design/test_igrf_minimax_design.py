@@ -27,11 +27,16 @@ def test_file_says_what_it_is(design):
     assert design.parameters["field"]["model"] == "igrf" and design.info["certified"] is False
     mc = design.info["checks"]["monte_carlo_igrf"]
     assert mc["n_runs"] == 1596 and mc["tumbled"] == 0 and mc["nominal_tumbled"] == 0
-    # 0.98 / 0.97 / 1.02 deg: the 1 deg goal of every axis is missed by 0.02 deg in yaw (the
-    # start, the LQR table, reached 1.53 deg); a guard against a regression, not the goal
-    assert max(mc["worst_after_orbit_3_deg"]) < 1.05
+    # the goals of the recommended design in IGRF-14: no tumble, <= 1 deg on every axis after
+    # orbit 3 over the 1596 box runs (0.86 / 0.92 / 0.97; the start, the LQR table, reached
+    # 1.53 deg) and a JSR bound < 1 at every vertex over a day
+    assert max(mc["worst_after_orbit_3_deg"]) <= 1.0
     jsr = design.info["checks"]["joint_spectral_radius_igrf"]
     assert jsr["verdict"] == "stable" and jsr["lower"] <= jsr["upper"] < 1
+    # its last tuning held the one-orbit maps' norms (internal model) under a goal
+    last = design.info["runs"][-1]
+    assert last["orbit_map_limit"] is not None
+    assert last["internal_jsr"]["after"]["worst_upper"] < 1
     # the dipole-field recommendation is unchanged, and a time table is not one of the
     # mission's periodic designs
     assert rm.load_design("goce").schedule != "time"
@@ -58,14 +63,14 @@ def test_nonlinear_runs_at_the_vertices_stay_within_the_recorded_worst(goce, des
 
 
 def test_joint_spectral_radius_at_the_recorded_worst_vertex(goce, design, igrf):
-    # alone, the recorded worst vertex gets a bound within the recorded one (0.697 against
-    # 0.825 in the 32-vertex run: there its Lyapunov SDP returned a looser, still valid bound)
+    # alone, the recorded worst vertex gets the recorded bound (within the bisection's relative
+    # tolerance 1e-4; a Lyapunov SDP may also return a looser, still valid bound in a batch)
     jsr = design.info["checks"]["joint_spectral_radius_igrf"]
     k = jsr["worst_vertex"]
     J = goce.spacecraft.inertia_box.vertices()[[k]]
     j = rm.joint_spectral_radius(goce, design, days=1.0, field=igrf, inertias=J)
     assert j.verdict == "stable"
-    assert j.worst_lower <= j.worst_upper <= jsr["upper"] + 1e-9
+    assert j.worst_lower <= j.worst_upper <= jsr["upper"] * (1 + 2e-4)
 
 
 def test_field_recommendation_errors():
