@@ -21,6 +21,13 @@ in the orbit (``slots_per_orbit`` x 3 x nx entries, slot ``k`` corrected by entr
 gets the same change; ``"table"`` tunes every slot of the table (many more parameters, fitted to
 the simulated epochs only).
 
+Stability (``orbit_map_limit``): the responses from one ``x0`` are not the loop's stability
+(tuned on them alone, a one-orbit map of the day can come to grow). With a limit, the norms
+``||M_i||_P`` of the one-orbit maps of ``map_days`` days from the field's epoch join the ratios,
+``P`` being each inertia's common quadratic Lyapunov function of its maps at the start of the
+round (:func:`~robustmag.design.jsr.joint_spectral_radius_bounds`): the largest of those norms
+bounds the internal model's joint spectral radius of the result.
+
 Inertias (``active``): one gradient costs about 0.5 s per inertia at the default settings, so the
 problem is solved on the nominal inertia and the ``active`` worst of the others; the result is
 evaluated on all of them and the worst ones not yet in the problem are added (``rounds``; a
