@@ -299,6 +299,7 @@ def _lyapunov(problem, P) -> dict:
         b = joint_spectral_radius_bounds(M[:, j], lower_length=2, tol=1e-3)
         up.append(float(b.upper))
         lo.append(float(b.lower))
+        # no CQLF found (e.g. unstable maps): the Euclidean norm of the scaled states
         Ps.append(np.eye(problem.nx) if b.P is None else np.asarray(b.P, dtype=float))
     problem.lyapunov = np.array(Ps)
     problem.set_lyapunov(problem.lyapunov)
@@ -462,7 +463,7 @@ def tune_minimax_table(mission, design, *, inertias=None, epochs=3, orbits: floa
     after = full.metrics_of_parameters(P)
     fine = TableMinimaxProblem(mission, design, inertias=inertias,
                                steps_per_orbit=2 * full.steps_per_orbit,
-                               **common).metrics_of_parameters(P)
+                               **dict(common, map_orbits=0)).metrics_of_parameters(P)
     change = {"amplitude_deg": float(np.max(np.abs(np.subtract(fine["worst_amplitude_deg"],
                                                                after["worst_amplitude_deg"])))),
               "peak_dipole_Am2": abs(fine["peak_dipole_Am2"] - after["peak_dipole_Am2"])}
