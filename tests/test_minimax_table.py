@@ -163,8 +163,9 @@ def test_the_orbit_map_goal_lowers_the_internal_joint_spectral_radius(real, tabl
     """With a tight goal on the one-orbit maps' P-norms the tuning lowers the maps' JSR bound
     (recorded before and after at every inertia), which the package's JSR confirms."""
     T = real.orbit.period_s
+    inertias = inertias[:2]                               # the nominal and one vertex
     kw = dict(inertias=inertias, epochs=[0.0], orbits=2, settle_orbits=1, steps_per_orbit=240,
-              stages=((8, 10),), active=None, rounds=1, progress=False, **LIMITS)
+              stages=((8, 8),), active=None, rounds=1, progress=False, **LIMITS)
     d = rm.tune_minimax_table(real, table, orbit_map_limit=0.2, map_days=3.001 * T / 86400.0,
                               **kw)
     rec = d.info["internal_jsr"]

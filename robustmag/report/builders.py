@@ -583,7 +583,10 @@ def real_field_report(res: dict, mission, folder, *, command=None) -> Report:
     for name, c in res["certificates"].items():
         j = res["jsr"][name]
         if c is None:                        # made along IGRF-14 only: its JSR alone
-            cert_rows.append({"design": name, "dipole verdict": NA, "family verdict": NA,
+            cert_rows.append({"design": name, "dipole verdict": NA,
+                              "rho, dipole (vertices)": NA, "family verdict": NA,
+                              f"worst rho, {n_mem} family fields": NA,
+                              "worst member (xi, eta [deg], uT)": NA,
                               "JSR upper": j["upper"], "JSR lower": j["lower"],
                               "JSR verdict": j["verdict"],
                               "growth per orbit, actual IGRF-14 sequence": j["sequence_growth"],

@@ -55,7 +55,9 @@ def run(out_dir="reports/robustness", *, quick: bool = False, samples: int = 500
                    seeds={"inertia_samples": seed})
     rep.section("What this is", (
         "Each design is certified on the true periodic loop (Floquet multipliers at the design "
-        "inertia, the box centre, all 32 vertices, random samples and a worst-case search), on "
+        "inertia, the box centre, all 32 vertices, random samples"
+        + (" (quick settings: no worst-case search)" if quick else " and a worst-case search")
+        + "), on "
         f"the sampled-data loop at Ts = {mission.controller.sample_time_s:g} s (vertices), and "
         f"simulated over the box: {samples} random inertias plus the 32 vertices, {orbits:g} orbits, "
         "residual dipole 2 A m^2, nonlinear model (quaternion attitude, field rotated by the actual "
@@ -63,7 +65,7 @@ def run(out_dir="reports/robustness", *, quick: bool = False, samples: int = 500
         "The nominal (design) inertia lies outside the box, as in the thesis."))
     rows, cert_rows, pending = [], [], []
     for name, d in designs.items():
-        c = certify(mission, d, samples=samples, seed=seed, progress=progress)
+        c = certify(mission, d, samples=samples, seed=seed, search=not quick, progress=progress)
         cs = certify(mission, d, samples=0, search=False, vertices=not quick,
                      sample_time_s=mission.controller.sample_time_s)
         cert_rows.append({"design": name, "nominal rho": c.nominal_rho, "worst rho (continuous)": c.worst_rho,
@@ -91,7 +93,6 @@ def run(out_dir="reports/robustness", *, quick: bool = False, samples: int = 500
             mcs[model] = monte_carlo(mission, d, samples=samples, orbits=orbits, seed=seed, model=model,
                                      progress=progress)
         mc = mcs["nonlinear"]
-        s = mc.summary
         for model, m in mcs.items():
             sm = m.summary
             rows.append({"design": name, "model": model,
