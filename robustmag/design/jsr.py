@@ -28,7 +28,11 @@ Only a solve with status ``"optimal"`` can give a CQLF, and only after the numpy
 re-verification: ``P`` positive definite (Cholesky), the P-norms ``‖L M_i L^-1‖_2``
 (``P = Lᵀ L``) recomputed for **all** matrices, and ``γ² P - M_iᵀ P M_i`` checked by
 ``eigvalsh`` to be positive beyond a rounding margin relative to ``‖P‖``. Every other status is
-recorded and gives no certificate; the trivial norm bounds need no solver.
+recorded and gives no certificate; the trivial norm bounds need no solver. Such a solve moves
+the bisection's lower end up (no certificate there), not its proven lower end (products, or an
+optimal solve with no margin); when a verified bound later lands at or below that raised end,
+the bisection restarts from the proven end (at most twice), so one inaccurate solve high in the
+bracket does not leave a loose bound.
 
 References: R. Jungers, *The Joint Spectral Radius: Theory and
 Applications*, LNCIS 385, Springer 2009 (Prop. 1.4, the ellipsoidal norm bound
@@ -59,6 +63,8 @@ VERDICTS = ("stable", "unstable", "undecided")
 
 _EPS = np.finfo(float).eps
 _MAX_BISECTIONS = 60
+#: Restarts of the bisection below a lower end raised by solves without an answer.
+_MAX_RESETS = 2
 
 
 @dataclass(frozen=True)
@@ -332,9 +338,15 @@ def _cqlf(Bu, B, lo, hi, tol, cond_max, solver):
     problem, Pv, tv, g2 = lmi_solver.cqlf_problem(Bu, cond_max)
     best, best_P, best_info, statuses, notes = math.inf, None, None, {}, []
     solve_time, solves, failed_verification = 0.0, 0, 0
+    lo_known = lo            # below it no certificate exists (products, or an optimal tv <= 0)
+    resets = 0
     for _ in range(_MAX_BISECTIONS):
         if hi - lo <= tol * hi:
-            break
+            if lo <= lo_known or best == math.inf or resets == _MAX_RESETS:
+                break
+            # the lower end was raised by solves without an answer (e.g. optimal_inaccurate),
+            # not by a proof, and a verified bound lies at or below it: search again below
+            lo, resets = lo_known, resets + 1
         gamma = 0.5 * (lo + hi)
         g2.value = gamma * gamma
         status, dt, note = lmi_solver.solve_conic(problem, solver)
@@ -355,7 +367,7 @@ def _cqlf(Bu, B, lo, hi, tol, cond_max, solver):
         if float(tv.value) > 0:
             hi = min(gamma, best)
         else:
-            lo = gamma
+            lo = lo_known = gamma
     return best, best_P, best_info, statuses, solves, solve_time, failed_verification, notes
 
 

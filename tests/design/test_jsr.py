@@ -131,6 +131,25 @@ def test_a_status_other_than_optimal_is_no_certificate(monkeypatch, status):
     assert res.upper > 1 and res.verdict == "undecided"  # the norm bounds alone decide nothing
 
 
+def test_a_solve_without_an_answer_does_not_stop_the_bisection_short(monkeypatch):
+    # an optimal_inaccurate solve high in the bracket raises the bisection's lower end above
+    # the optimum (no certificate there, so the search looks higher); once a verified bound
+    # lands at or below that end, the search restarts below it and reaches the optimum 0.85
+    real = lmi_solver.solve_conic
+    calls = []
+
+    def solve(problem, solver):
+        calls.append(1)
+        status, dt, note = real(problem, solver)
+        return ("optimal_inaccurate" if len(calls) == 1 else status), dt, note
+
+    monkeypatch.setattr(lmi_solver, "solve_conic", solve)
+    res = joint_spectral_radius_bounds(_hidden_contraction())
+    assert res.statuses.get("optimal_inaccurate") == 1
+    assert res.upper_source == "cqlf" and 0.85 <= res.upper <= 0.85 * (1 + 2e-4)
+    _recheck(res, _hidden_contraction())
+
+
 def test_a_solution_failing_the_numpy_recheck_is_no_certificate(monkeypatch):
     real_problem, real_solve = lmi_solver.cqlf_problem, lmi_solver.solve_conic
     made = {}
