@@ -7,6 +7,8 @@ from pathlib import Path
 
 import pytest
 
+import robustmag as rm
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -120,6 +122,22 @@ def test_real_field_study_quick(tmp_path):
     verdicts = {r["design"]: r["JSR verdict"] for r in res["certificates"]}
     assert verdicts[names[5]] == verdicts[names[6]] == "stable"
     assert inp["designs"][names[6]]["call"] == "load_design('goce', field='igrf')"
+
+
+def test_real_field_study_lists_the_shipped_igrf_design_and_knows_its_span(goce):
+    # the recommended IGRF-14 table is studied without a twin, and only where it reaches: its
+    # 27 orbits cover the default runs (starts up to 16 h + 16 orbits = 1.66 days), not 2 days
+    from robustmag.studies.real_field import RECOMMENDED_IGRF_NAME, designs_to_study, table_days
+    makers = designs_to_study(goce, field=object(), days=1.0)
+    make, opts = makers[RECOMMENDED_IGRF_NAME]
+    assert "only_along" in opts and "twin" not in opts
+    d = make()
+    assert d.info["shipped_as"] == "goce-igrf-minimax"
+    T_day = goce.orbit.period_s / 86400.0
+    assert table_days(goce, d) == pytest.approx(27 * T_day, rel=1e-12)
+    assert 2 / 3 + 16 * T_day <= table_days(goce, d) < 2.0
+    assert table_days(goce, rm.load_design("goce")) == float("inf")
+    assert RECOMMENDED_IGRF_NAME not in designs_to_study(rm.load_mission("cubesat"), field=object())
 
 
 @pytest.mark.parametrize("kw, field", [({"orbits": 3.0}, "orbits"), ({"days": 0.01}, "days"),

@@ -132,6 +132,13 @@ def field_lqr(mission, field=None, days=None, settings=None):
                                days=days)
 
 
+def table_days(mission, design) -> float:
+    """Days from the field's epoch that a time table covers (inf for any other schedule)."""
+    if design.schedule != "time":
+        return math.inf
+    return design.K.shape[0] / design.slots_per_orbit * mission.orbit.period_s / 86400.0
+
+
 def designs_to_study(mission, *, quick: bool = False, field=None, days=None) -> dict:
     """``{name: (make, settings)}``: the designs of the study, built by ``make()``.
 
@@ -362,11 +369,17 @@ def compute(mission="goce", *, quick: bool = False, samples: int = 500, orbits: 
             status[name] = f"{type(exc).__name__}: {' '.join(str(exc).split())}"
             bar.update(5)
             continue
+        only_igrf = "only_along" in opts      # no periodic twin: IGRF-14 results only
+        covered = table_days(mission, d)
+        if only_igrf and covered < span - 0.01 - 1e-9:
+            status[name] = (f"not run: the shipped table covers {covered:.4g} days from the "
+                            f"epoch, these settings need {span - 0.01:.4g}")
+            bar.update(5)
+            continue
         designs[name], status[name] = d, "ok"
         step(f"{name}: design", t0)
         t0 = time.perf_counter()
         bar.set_postfix_str(f"{name}: certificates", refresh=False)
-        only_igrf = "only_along" in opts      # no periodic twin: IGRF-14 results only
         twin = _twin(mission, opts) if d.schedule == "time" and not only_igrf else None
         certs[name] = None if only_igrf else _family_row(mission, d, members, twin)
         step(f"{name}: certificates", t0)
