@@ -64,7 +64,7 @@ def test_nonlinear_runs_at_the_vertices_stay_within_the_recorded_worst(goce, des
 
 def test_joint_spectral_radius_at_the_recorded_worst_vertex(goce, design, igrf):
     # alone, the recorded worst vertex gets the recorded bound (within the bisection's relative
-    # tolerance 1e-4; a Lyapunov SDP may also return a looser, still valid bound in a batch)
+    # tolerance 1e-4, whatever resolution the batch chose)
     jsr = design.info["checks"]["joint_spectral_radius_igrf"]
     k = jsr["worst_vertex"]
     J = goce.spacecraft.inertia_box.vertices()[[k]]
