@@ -161,8 +161,10 @@ class TableMinimaxProblem:
         return G, Cb, kidx
 
     def set_lyapunov(self, P):
-        """Lyapunov matrices (nJ, nx, nx) [scaled states] of the maps' norms ``||M||_P``."""
-        P = np.asarray(P, dtype=float)
+        """Lyapunov matrices (nJ, nx, nx) [scaled states] of the maps' norms ``||M||_P``
+        (kept as ``lyapunov``)."""
+        P = np.array(P, dtype=float)
+        self.lyapunov = P
         L = np.linalg.cholesky(0.5 * (P + np.swapaxes(P, 1, 2)))            # P = L L^T
         self._c.update(wL=self.jnp.asarray(np.swapaxes(L, 1, 2)),
                        wLi=self.jnp.asarray(np.linalg.inv(np.swapaxes(L, 1, 2))))
@@ -301,8 +303,7 @@ def _lyapunov(problem, P) -> dict:
         lo.append(float(b.lower))
         # no CQLF found (e.g. unstable maps): the Euclidean norm of the scaled states
         Ps.append(np.eye(problem.nx) if b.P is None else np.asarray(b.P, dtype=float))
-    problem.lyapunov = np.array(Ps)
-    problem.set_lyapunov(problem.lyapunov)
+    problem.set_lyapunov(Ps)
     return {"upper": up, "lower": lo, "worst_upper": max(up), "worst_lower": max(lo)}
 
 
