@@ -145,9 +145,15 @@ def test_robust_gain_stabilises_the_averaged_loop_over_the_whole_box(goce, robus
         400.0 * d.info["field_min_T"] / d.info["gamma_norm_max"])
 
 
-def test_averaged_designs_are_reproducible_from_their_parameters(goce, robust_design):
-    e = design_lmi(goce, **robust_design.parameters)
-    assert np.allclose(e.K, robust_design.K, rtol=1e-6, atol=1e-9 * np.abs(robust_design.K).max())
+def test_averaged_designs_are_reproducible_from_their_parameters(goce):
+    # an explicit inertia list and non-default options: the recorded parameters (a JSON-able
+    # list of inertias, the options) give the same gain again (2 design points keep it cheap;
+    # the path is the same as the box's)
+    J = np.stack([goce.spacecraft.inertia_kgm2, goce.spacecraft.inertia_box.vertices()[1]])
+    d = design_lmi(goce, loop="averaged", vertices=J, decay_rate_w0=0.2)
+    assert isinstance(d.parameters["vertices"], list)
+    e = design_lmi(goce, **d.parameters)
+    assert np.allclose(e.K, d.K, rtol=1e-6, atol=1e-9 * np.abs(d.K).max())
 
 
 def test_scs_and_clarabel_agree(goce, nominal_solution):
