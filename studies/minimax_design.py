@@ -3,7 +3,8 @@
 Starts from the real-field study's LQR recipe in the package's dipole field (torque input, 48
 phases, field-phase schedule), tunes every gain entry with ``rm.tune_minimax`` over the nominal
 inertia and the 32 box vertices (worst steady |angle| <= 0.7 deg, dipole <= 45 A m^2 steady and
-from x0 at 24 start phases, nominal roll/yaw <= 0.1 deg, rho <= 0.5), then certifies the result (continuous and
+over two orbits from x0 at 96 start phases, nominal roll/yaw <= 0.1 deg, rho <= 0.5; seven runs,
+about 112 min on 2 cores), then certifies the result (continuous and
 sampled at the mission's Ts, 500 samples + search) and records the package's steady state
 beside the internal model's numbers. Needs jax (``pip install "robustmag[minimax]"``).
 Results: docs/designs.md ("Minimax tuning").
@@ -27,10 +28,13 @@ from robustmag.studies.real_field import field_lqr
 # finer model, the transient's second and third orbits (its dipole peaked early in the second),
 # then the transient from 8 start phases (tuned from the node alone, the gain made 220-650 A m^2
 # from x0 at other phases, and the nonlinear loop tumbled at one of three epochs), then from 24
-# (tuned on 8, it still made 272 A m^2 between them)
+# (tuned on 8, it still made 272 A m^2 between them), then from 96, two per gain phase (tuned on
+# 24, it made 128 A m^2 from the start phases just before the node), then over two orbits from
+# those 96 (tuned on one, its peak was early in the second orbit: 57 A m^2)
 RUNS = ((576, 1, 1, ((8, 300), (32, 300))), (1152, 1, 1, ((32, 150), (128, 150))),
         (1152, 3, 1, ((64, 150),)), (576, 2, 8, ((32, 150), (128, 100))),
-        (576, 1, 24, ((32, 150), (128, 100))))
+        (576, 1, 24, ((32, 150), (128, 100))), (576, 1, 96, ((32, 150), (128, 100))),
+        (576, 2, 96, ((128, 100),)))
 
 
 def main(argv=None):

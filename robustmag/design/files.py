@@ -17,15 +17,16 @@ DESIGNS_DIR = Path(__file__).resolve().parent.parent / "designs"
 """Folder of the shipped design files."""
 
 
-RECOMMENDED = {"goce": "goce-periodic-lmi"}
+RECOMMENDED = {"goce": "goce-minimax"}
 """The recommended design of a shipped mission, loaded by the mission's name
-(``rm.load_design("goce")``). GOCE: the robust periodic LMI (a pure LMI synthesis, 48 phases):
-certified worst rho 0.047 over the inertia box (continuous and sampled at 1 s), proven over the
-whole box at Ts = 1 s, peak dipole 16 A m^2 -- in the package's dipole field. It does not reach
-the performance goal over the box (worst steady roll/pitch/yaw 3.25/2.86/1.84 deg against a
-floor of 0.53 deg for any controller) and is not robust in the IGRF-14 field (docs/designs.md,
-"Recorded designs"). ``goce-minimax`` meets the performance goal over the box in the dipole field
-(0.61 deg worst, certified rho 0.31) but tumbles in IGRF-14."""
+(``rm.load_design("goce")``). GOCE: the periodic LQR with every gain entry tuned minimax over the
+inertia box (48 phases on the measured field phase, torque input): worst steady roll/pitch/yaw
+0.599/0.596/0.600 deg over the box against a floor of 0.525 deg for any controller, nominal
+roll/yaw 0.084/0.081 deg, dipoles <= 30 A m^2 steady and <= 44 A m^2 from x0 (192 start phases),
+certified worst rho 0.287 (continuous) / 0.291 (sampled at 1 s) -- in the package's dipole field
+only: it tumbles in IGRF-14 (docs/designs.md, "Recorded designs"; there use
+``load_design("goce", field="igrf")``). ``goce-periodic-lmi`` (a pure LMI synthesis) has the
+larger stability margin (rho 0.047, proven over the whole box at Ts = 1 s) at 3.25 deg."""
 
 
 RECOMMENDED_IN_FIELD = {("goce", "igrf"): "goce-igrf-minimax"}

@@ -78,4 +78,4 @@ def test_field_recommendation_errors():
         rm.load_design("goce", field="tilted-dipole")
     with pytest.raises(InputError, match="field"):
         rm.load_design("goce-tuned", field="igrf")
-    assert rm.load_design("goce", field="dipole").info["shipped_as"] == "goce-periodic-lmi"
+    assert rm.load_design("goce", field="dipole").info["shipped_as"] == "goce-minimax"

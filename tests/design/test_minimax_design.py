@@ -1,6 +1,7 @@
 """The shipped minimax-tuned GOCE design: what its file records is what the package computes now,
 and it meets the dipole-field goals over the box (worst steady angle <= 0.8 deg on every axis,
-nominal roll and yaw <= 0.1 deg, dipoles <= 50 A m^2, certified rho <= 0.5)."""
+nominal roll and yaw <= 0.1 deg, dipoles <= 50 A m^2 steady and from x0 at start phases it was
+not tuned on, certified rho <= 0.5). It is the recommended GOCE design, rm.load_design("goce")."""
 
 import numpy as np
 import pytest
@@ -20,6 +21,10 @@ def inertias(goce):
     return np.concatenate([goce.spacecraft.inertia_kgm2[None], box.vertices()])
 
 
+def test_it_is_the_recommended_design(design):
+    np.testing.assert_array_equal(rm.load_design("goce").K, design.K)
+
+
 def test_file_says_what_it_is(design):
     assert design.kind == "periodic-lqr+tuned" and design.periodic
     assert design.schedule == "field" and design.gain_input == "torque"
@@ -27,7 +32,8 @@ def test_file_says_what_it_is(design):
     assert design.info["certified"] is True
     assert design.parameters["angle_limit_deg"] == 0.7
     assert design.parameters["dipole_limit_Am2"] == 45.0
-    assert design.parameters["transient_starts"] == 24
+    assert design.parameters["transient_starts"] == 96
+    assert design.parameters["transient_orbits"] == 2
 
 
 def test_steady_state_over_the_box_meets_the_goals(goce, design, inertias):
@@ -49,11 +55,17 @@ def test_the_box_samples_and_the_transient_stay_within_the_goals(goce, design):
     J = goce.spacecraft.inertia_box.sample(100, seed=1)
     ss = rm.steady_state(goce, design, inertia=J, steps_per_orbit=500)
     assert np.all(ss.stable) and np.all(np.max(ss.amplitude_deg, axis=0) <= 0.8)
-    # the transient from x0 was tuned from 24 start phases: within the range from those (nominal);
-    # between them it is not (up to ~125 A m^2, docs/designs.md)
-    T = goce.orbit.period_s
-    for k in (0, 6, 12, 18):
-        sim = simulate_linear(goce, design, orbits=3, t0_s=k * T / 24)
+    # the transient from x0 was tuned from 96 start phases (a gain phase's start and middle) over
+    # two orbits; checked here (RK4, not the tuning's model) from the starts a quarter into every
+    # other gain phase, which it was not tuned on: nominal, and over the box at the last eighth of
+    # the orbit, where the last tuning but one peaked (57 A m^2 before the two-orbit run)
+    T, nominal = goce.orbit.period_s, goce.spacecraft.inertia_kgm2
+    box = np.concatenate([nominal[None], goce.spacecraft.inertia_box.vertices()])
+    for k in range(0, 48, 2):
+        sim = simulate_linear(goce, design, orbits=3, t0_s=(k + 0.25) * T / 48)
+        assert np.max(sim.peak_dipole_Am2) <= 50, k
+    for k in (42.25, 44.25, 46.25):
+        sim = simulate_linear(goce, design, orbits=3, t0_s=k * T / 48, inertia=box)
         assert np.max(sim.peak_dipole_Am2) <= 50, k
 
 
