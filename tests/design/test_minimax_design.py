@@ -51,7 +51,7 @@ def test_steady_state_over_the_box_meets_the_goals(goce, design, inertias):
     np.testing.assert_allclose(worst, design.info["after"]["worst_amplitude_deg"], rtol=1e-2)
 
 
-def test_the_box_samples_and_the_transient_stay_within_the_goals(goce, design):
+def test_the_box_samples_and_the_transient_stay_within_the_goals(goce, design, inertias):
     J = goce.spacecraft.inertia_box.sample(100, seed=1)
     ss = rm.steady_state(goce, design, inertia=J, steps_per_orbit=500)
     assert np.all(ss.stable) and np.all(np.max(ss.amplitude_deg, axis=0) <= 0.8)
@@ -59,13 +59,12 @@ def test_the_box_samples_and_the_transient_stay_within_the_goals(goce, design):
     # two orbits; checked here (RK4, not the tuning's model) from the starts a quarter into every
     # other gain phase, which it was not tuned on: nominal, and over the box at the last eighth of
     # the orbit, where the last tuning but one peaked (57 A m^2 before the two-orbit run)
-    T, nominal = goce.orbit.period_s, goce.spacecraft.inertia_kgm2
-    box = np.concatenate([nominal[None], goce.spacecraft.inertia_box.vertices()])
+    T = goce.orbit.period_s
     for k in range(0, 48, 2):
         sim = simulate_linear(goce, design, orbits=3, t0_s=(k + 0.25) * T / 48)
         assert np.max(sim.peak_dipole_Am2) <= 50, k
     for k in (42.25, 44.25, 46.25):
-        sim = simulate_linear(goce, design, orbits=3, t0_s=k * T / 48, inertia=box)
+        sim = simulate_linear(goce, design, orbits=3, t0_s=k * T / 48, inertia=inertias)
         assert np.max(sim.peak_dipole_Am2) <= 50, k
 
 
