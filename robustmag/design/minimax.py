@@ -26,6 +26,15 @@ they change with twice the steps (``info["discretisation_change"]``); it is *not
 certificate: certify the returned design (:func:`~robustmag.certify`) and check its steady
 state and simulations on models it was not tuned on (the nonlinear plant, a real field) before
 using it. The problem is not convex: the result is a local optimum from the starting design.
+
+Along a real field (``along=``): a field-phase gain tuned in dipole fields alone can lean on
+their geometry (a fixed inclination, the dipole's phase) and lose the attitude in the real
+field. With ``along``, the linear loop's responses from ``x0`` along that field (IGRF-14 along
+the mission's orbit, from ``epochs`` start times, ``orbits`` orbits each, the gain's phase read
+from the field at each step) add the ratios of :func:`~robustmag.tune_minimax_table`: every
+|angle| after ``settle_orbits`` over ``angle_limit_deg``, before over ``early_limit_deg``, every
+dipole component over ``dipole_limit_Am2``. The objective is the log of the ``p``-norm of the
+ratios of both models; one gain meets the dipole's periodic goals and the real field's.
 Theory and measurements: docs/designs.md ("Minimax tuning").
 """
 
@@ -272,8 +281,8 @@ def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
                  angle_limit_deg: float = 0.7, dipole_limit_Am2: float = 45.0,
                  nominal_limit_deg: float = 0.1, rho_limit: float = 0.5,
                  steps_per_orbit: int = 576, transient_orbits: int = 1,
-                 transient_starts: int = 1, stages=DEFAULT_STAGES,
-                 progress: bool = True) -> Design:
+                 transient_starts: int = 1, stages=DEFAULT_STAGES, along=None,
+                 along_goals=None, progress: bool = True) -> Design:
     """Tune every entry of a periodic gain for the worst case (module notes).
 
     Parameters
@@ -299,6 +308,18 @@ def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
         (1: the node only; a gain tuned for one start can be aggressive at the others).
     stages : sequence of (p, iterations)
         Smoothing stages of the max (L-BFGS iterations at each ``p``).
+    along : {"igrf", "tilted-dipole"} or field object, optional
+        Also a real field the gain must fly in: the responses of the loop from ``x0`` along it
+        (the mission's orbit from its epoch; a name is the mission's field of that model) join
+        the goals with :func:`~robustmag.tune_minimax_table`'s ratios (module notes, "Along a
+        real field"). Needs ``schedule="field"``: a gain on the orbit phase assumes the
+        dipole's phase.
+    along_goals : dict, optional
+        Settings of those responses (defaults :data:`ALONG_GOALS`): ``epochs`` (a number over a
+        day, or offsets [s] from the field's epoch), ``orbits``, ``settle_orbits``,
+        ``angle_limit_deg`` (after ``settle_orbits``), ``early_limit_deg`` (before),
+        ``dipole_limit_Am2``, ``steps_per_orbit`` and ``inertias`` (indices into ``inertias``;
+        None: all of them).
     progress : bool
         tqdm bar over the iterations (stderr).
 
@@ -306,7 +327,10 @@ def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
     -------
     Design
         The tuned gain; ``info`` holds the internal model's worst cases before and after, the
-        objective per stage, the discretisation change and timings. Not certified: certify it.
+        objective per stage, the discretisation change and timings (with ``along``: also
+        ``info["along"]``, the responses' worst cases before and after at the chosen inertias
+        and after at all of them). Not certified: certify it, and run the nonlinear Monte Carlo
+        in that field.
     """
     mission = load_mission(mission)
     if not isinstance(design, Design):
@@ -342,12 +366,24 @@ def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
     nst = _count("transient_starts", transient_starts)
     stages = _stages(stages)
 
+    al = None if along is None else _along_settings(mission, design, inertias, along,
+                                                     along_goals)
+
     t0 = time.perf_counter()
     prob = MinimaxProblem(mission, design, inertias=inertias, field_xi_deg=xi,
                           steps_per_orbit=steps, transient_orbits=ntr, transient_starts=nst,
                           **limits)
     before = prob.metrics(K)
     P = np.zeros(prob.N * 3 * prob.nx)
+    fld_prob = None
+    if al is not None:
+        fld_prob = _along_problem(mission, design, inertias[al["inertias"]], al)
+        along_before = fld_prob.metrics(K)
+        # one parameter vector: both problems scale the gain in the same way
+        if not (np.allclose(fld_prob.K0, prob.K0) and np.allclose(fld_prob.colscale,
+                                                                    prob.colscale)):
+            raise RuntimeError("tune_minimax: the two internal models scale the gain "
+                               "differently")
     history = []
     bar = None
     if progress:
@@ -356,7 +392,9 @@ def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
     for p, iters in stages:
         if iters == 0:
             continue
-        res = _lbfgs(prob.value_and_grad(p), prob.jnp, P, iters, bar,
+        vg = prob.value_and_grad(p) if fld_prob is None else _joint_value_and_grad(
+            prob, fld_prob, p)
+        res = _lbfgs(vg, prob.jnp, P, iters, bar,
                      "tune_minimax: the optimiser left the finite range (start from a stable "
                      "design)")
         P = res.x
@@ -380,6 +418,110 @@ def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
                   "transient_orbits": ntr, "transient_starts": nst, "stages": [list(s) for s in stages], **limits}
     info = {"method": "minimax tuning (goal attainment, L-BFGS, jax gradients)",
             "before": before, "after": after, "stages": history,
-            "discretisation_change": change, "seconds": time.perf_counter() - t0,
-            "certified": False}
+            "discretisation_change": change, "certified": False}
+    if al is not None:
+        parameters["along"] = {k: v for k, v in al.items() if k != "field_object"}
+        info["along"] = _along_results(mission, design, inertias, al, fld_prob, along_before,
+                                       Kt)
+    info["seconds"] = time.perf_counter() - t0
     return replace(design, K=Kt, kind=kind, parameters=parameters, info=info)
+
+
+#: Defaults of ``tune_minimax(along_goals=...)``: the responses from x0 along a real field.
+ALONG_GOALS = {"epochs": 3, "orbits": 16.0, "settle_orbits": 3.0, "angle_limit_deg": 0.8,
+               "early_limit_deg": 8.0, "dipole_limit_Am2": 200.0, "steps_per_orbit": 288,
+               "inertias": None}
+
+
+def _along_settings(mission, design, inertias, along, goals) -> dict:
+    """Checked settings of the responses along a real field (``tune_minimax(along=...)``)."""
+    from ..mission import FIELD_MODELS
+    from ..model.field import field_for
+    from .minimax_table import _epochs
+    if design.schedule != "field":
+        raise InputError(f"along: the responses along a real field need a field-phase schedule "
+                         f"(schedule='field'), got schedule {design.schedule!r}: a gain on the "
+                         "orbit phase assumes the dipole's phase", "along")
+    if isinstance(along, str):
+        if along not in FIELD_MODELS or along == "dipole":
+            raise InputError(f"along: expected a real field model "
+                             f"{[f for f in FIELD_MODELS if f != 'dipole']} or a field object, "
+                             f"got {along!r}", "along")
+        fld, name = field_for(mission, along), along
+    elif callable(along):
+        fld, name = along, str(getattr(along, "name", type(along).__name__))
+    else:
+        raise InputError(f"along: expected a field model name or a field object (callable t -> "
+                         f"(n, 3) field), got {type(along).__name__}", "along")
+    g = dict(ALONG_GOALS)
+    if goals is not None:
+        if not isinstance(goals, dict) or set(goals) - set(ALONG_GOALS):
+            extra = sorted(set(goals) - set(ALONG_GOALS)) if isinstance(goals, dict) else goals
+            raise InputError(f"along_goals: expected a dict with keys among "
+                             f"{sorted(ALONG_GOALS)}, got {extra!r}", "along_goals")
+        g.update(goals)
+    E = _epochs(g["epochs"])
+    orbits = _positive("along_goals['orbits']", g["orbits"])
+    settle = float(g["settle_orbits"])
+    if not (math.isfinite(settle) and 0 <= settle < orbits):
+        raise InputError(f"along_goals['settle_orbits']: expected 0 <= settle_orbits < orbits "
+                         f"({orbits:g}), got {g['settle_orbits']!r}", "along_goals")
+    idx = g["inertias"]
+    n = len(inertias)
+    if idx is None:
+        idx = list(range(n))
+    else:
+        try:
+            idx = sorted({0, *(int(i) for i in idx)})
+        except (TypeError, ValueError):
+            idx = None
+        if idx is None or idx[0] < 0 or idx[-1] >= n:
+            raise InputError(f"along_goals['inertias']: expected indices into inertias "
+                             f"(0..{n - 1}), got {g['inertias']!r}", "along_goals")
+    return {"field": name, "field_object": fld, "epochs_s": E.tolist(), "orbits": orbits,
+            "settle_orbits": settle,
+            "angle_limit_deg": _positive("along_goals['angle_limit_deg']", g["angle_limit_deg"]),
+            "early_limit_deg": _positive("along_goals['early_limit_deg']", g["early_limit_deg"]),
+            "dipole_limit_Am2": _positive("along_goals['dipole_limit_Am2']",
+                                          g["dipole_limit_Am2"]),
+            "steps_per_orbit": _count("along_goals['steps_per_orbit']", g["steps_per_orbit"], 8),
+            "inertias": idx}
+
+
+def _along_problem(mission, design, inertias, al, steps=None):
+    from .minimax_table import TableMinimaxProblem
+    return TableMinimaxProblem(
+        mission, design, inertias=inertias, epochs_s=np.asarray(al["epochs_s"]),
+        orbits=al["orbits"], settle_orbits=al["settle_orbits"],
+        angle_limit_deg=al["angle_limit_deg"], early_limit_deg=al["early_limit_deg"],
+        dipole_limit_Am2=al["dipole_limit_Am2"], correction="periodic",
+        steps_per_orbit=al["steps_per_orbit"] if steps is None else steps,
+        field=al["field_object"])
+
+
+def _joint_value_and_grad(prob, fld_prob, p):
+    """Jitted ``P -> (objective, gradient)`` of both problems' ratios: the log of the p-norm of
+    all of them (the two log p-norms combined exactly)."""
+    jax, jnp = prob.jax, prob.jnp
+
+    def f(P):
+        return jnp.logaddexp(p * prob.objective(P, p), p * fld_prob.objective(P, p)) / p
+    return jax.jit(jax.value_and_grad(f))
+
+
+def _along_results(mission, design, inertias, al, fld_prob, before, Kt) -> dict:
+    """Worst cases of the responses along the field: before/after at the problem's inertias,
+    after at all inertias, and their change with twice the steps."""
+    after = fld_prob.metrics(Kt)
+    out = {"before": before, "after": after}
+    if len(al["inertias"]) < len(inertias):
+        out["after_all_inertias"] = _along_problem(mission, design, inertias, al).metrics(Kt)
+    fine = _along_problem(mission, design, inertias[al["inertias"]], al,
+                          steps=2 * fld_prob.steps_per_orbit).metrics(Kt)
+    out["discretisation_change"] = {
+        "amplitude_deg": float(np.max(np.abs(np.subtract(fine["worst_amplitude_deg"],
+                                                         after["worst_amplitude_deg"])))),
+        "peak_dipole_Am2": abs(fine["peak_dipole_Am2"] - after["peak_dipole_Am2"])}
+    out["note"] = ("linear, unsaturated internal model along the field (Taylor steps): not a "
+                   "certificate; run the nonlinear Monte Carlo and joint_spectral_radius there")
+    return out

@@ -21,6 +21,10 @@ in the orbit (``slots_per_orbit`` x 3 x nx entries, slot ``k`` corrected by entr
 gets the same change; ``"table"`` tunes every slot of the table (many more parameters, fitted to
 the simulated epochs only).
 
+A periodic gain (``schedule="orbit"`` or ``"field"``) along such a field is handled by the same
+model, its phase gain chosen at each step from the clock or the field there: that is how
+:func:`~robustmag.tune_minimax` ``(along=...)`` adds a real field's responses to its goals.
+
 Stability (``orbit_map_limit``): the responses from one ``x0`` are not the loop's stability
 (tuned on them alone, a one-orbit map of the day can come to grow). With a limit, the norms
 ``||M_i||_P`` of the one-orbit maps of ``map_days`` days from the field's epoch join the ratios,
@@ -100,7 +104,8 @@ class TableMinimaxProblem:
         self.field = loop.field
         self.T, self.nx = loop.period_s, loop.nx
         self.M = np.asarray(design.K).shape[0]
-        self.spo_gain = int(design.slots_per_orbit)
+        # a time table's slots per orbit; a periodic gain (orbit or field schedule): its phases
+        self.spo_gain = (int(design.slots_per_orbit) if design.schedule == "time" else self.M)
         self.correction = correction
         self.nJ, self.ne = len(inertias), len(epochs_s)
         spo = -(-int(steps_per_orbit) // self.spo_gain) * self.spo_gain  # slots: whole steps

@@ -1,0 +1,134 @@
+"""Minimax tuning of a field-phase periodic gain for the dipole's goals *and* the responses along a
+real field (``tune_minimax(along=...)``): the real-field model of a periodic gain against the
+package's linear simulation, the joint gradient against finite differences, what it returns."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+import robustmag as rm
+from robustmag.errors import InputError
+from robustmag.model.field import field_for
+from robustmag.simulation.linear import simulate_linear, steady_state
+
+pytest.importorskip("jax")
+from robustmag.design.minimax import MinimaxProblem, _along_problem, _along_settings  # noqa: E402
+from robustmag.design.minimax import _joint_value_and_grad  # noqa: E402
+
+GOALS = dict(epochs=[0.0, 4000.0], orbits=3.0, settle_orbits=1.0, angle_limit_deg=5.0,
+             early_limit_deg=10.0, dipole_limit_Am2=0.003, steps_per_orbit=960)
+DIPOLE = dict(angle_limit_deg=5.0, dipole_limit_Am2=0.003, nominal_limit_deg=2.0, rho_limit=0.5)
+
+
+@pytest.fixture(scope="module")
+def cubesat():
+    return rm.load_mission("cubesat")
+
+
+@pytest.fixture(scope="module")
+def start(cubesat):
+    """Periodic LQR, torque input, 24 phases chosen by the measured field's phase."""
+    return rm.design_periodic_lqr(cubesat, phases=24, gain_input="torque", schedule="field")
+
+
+@pytest.fixture(scope="module")
+def inertias(cubesat):
+    box = cubesat.spacecraft.inertia_box
+    return np.concatenate([cubesat.spacecraft.inertia_kgm2[None], box.vertices()[[0, -1]]])
+
+
+def _simulated(mission, design, inertias, epochs, orbits=3, settle=1):
+    """Worst |angle| after `settle` orbits and the peak dipole along IGRF-14 by simulate_linear
+    (RK4, 2400 steps per orbit; the field-phase gain chosen from the field at each step)."""
+    late, dip = [], []
+    real = rm.load_mission(mission.name, field="igrf")
+    for e in epochs:
+        s = simulate_linear(real, design, orbits=orbits, inertia=inertias, t0_s=e,
+                            steps_per_orbit=2400, output_per_orbit=480)
+        late.append(s.orbit_amplitude_deg[:, settle:].max(1))
+        dip.append(s.peak_dipole_Am2.max(-1))
+    return np.max(late, 0), np.max(dip, 0)
+
+
+def test_periodic_gain_along_igrf_matches_the_package_linear_simulation(cubesat, start,
+                                                                       inertias):
+    """The field-phase gain switches where the measured phase crosses a boundary, between the
+    internal model's steps (first order in the step): 960 steps per orbit against RK4's 2400."""
+    al = _along_settings(cubesat, start, inertias, "igrf", GOALS)
+    mt = _along_problem(cubesat, start, inertias, al).metrics(start.K)
+    late, dip = _simulated(cubesat, start, inertias, GOALS["epochs"])
+    np.testing.assert_allclose(mt["worst_amplitude_deg"], late.max(0), rtol=2e-2)
+    np.testing.assert_allclose(mt["nominal_amplitude_deg"], late[0], rtol=2e-2)
+    assert mt["peak_dipole_Am2"] == pytest.approx(dip.max(), rel=3e-2)
+
+
+def test_joint_gradient_matches_central_differences(cubesat, start, inertias):
+    prob = MinimaxProblem(cubesat, start, inertias=inertias, field_xi_deg=[cubesat.orbit.xi_deg],
+                          steps_per_orbit=240, transient_orbits=0, **DIPOLE)
+    al = _along_settings(cubesat, start, inertias, "igrf", dict(GOALS, orbits=2.0,
+                                                                  steps_per_orbit=240))
+    fp = _along_problem(cubesat, start, inertias, al)
+    f = _joint_value_and_grad(prob, fp, 8.0)
+    rng = np.random.default_rng(3)
+    P = 0.02 * rng.standard_normal(prob.N * 3 * prob.nx)
+    v = rng.standard_normal(P.size)
+    v /= np.linalg.norm(v)
+    _, g = f(P)
+    eps = 1e-5
+    fd = (float(f(P + eps * v)[0]) - float(f(P - eps * v)[0])) / (2 * eps)
+    assert float(np.dot(np.asarray(g), v)) == pytest.approx(fd, rel=1e-5, abs=1e-9)
+    # the joint objective bounds the log of the worst ratio of both models
+    r = max(prob.metrics(prob.gain(P))["worst_ratio"], fp.metrics(prob.gain(P))["worst_ratio"])
+    assert np.log(r) <= float(f(P)[0]) + 1e-9
+
+
+def test_tuning_along_igrf_lowers_both_worst_ratios_and_the_package_agrees(cubesat, start,
+                                                                           inertias):
+    d = rm.tune_minimax(cubesat, start, inertias=inertias, transient_orbits=0,
+                        steps_per_orbit=240, stages=((8, 12),), along="igrf",
+                        along_goals=dict(GOALS, steps_per_orbit=480), progress=False, **DIPOLE)
+    al = d.info["along"]
+    joint = [max(d.info[k]["worst_ratio"], al[k]["worst_ratio"]) for k in ("before", "after")]
+    assert joint[1] < 0.9 * joint[0]
+    assert d.schedule == "field" and d.K.shape == start.K.shape
+    assert d.parameters["along"]["field"] == "igrf"
+    assert d.parameters["along"]["epochs_s"] == GOALS["epochs"]
+    # the recorded worst cases are those of the returned gain, by the package's routes
+    late, _ = _simulated(cubesat, d, inertias, GOALS["epochs"])
+    np.testing.assert_allclose(al["after"]["worst_amplitude_deg"], late.max(0), rtol=3e-2)
+    ss = steady_state(cubesat, d, inertia=inertias, steps_per_orbit=2400)
+    np.testing.assert_allclose(d.info["after"]["worst_amplitude_deg"],
+                               np.max(ss.amplitude_deg, axis=0), rtol=2e-2)
+    assert np.array_equal(rm.Design.from_dict(d.to_dict()).K, d.K)
+
+
+def test_along_a_field_object_and_a_subset_of_inertias(cubesat, start, inertias):
+    fld = field_for(rm.load_mission("cubesat", field="igrf"))
+    d = rm.tune_minimax(cubesat, start, inertias=inertias, transient_orbits=0,
+                        steps_per_orbit=240, stages=((8, 2),), along=fld,
+                        along_goals=dict(GOALS, steps_per_orbit=240, inertias=[2]),
+                        progress=False, **DIPOLE)
+    al = d.info["along"]
+    assert d.parameters["along"]["inertias"] == [0, 2]
+    assert len(al["after"]["ratio_per_inertia"]) == 2
+    assert len(al["after_all_inertias"]["ratio_per_inertia"]) == 3
+
+
+@pytest.mark.parametrize("kw, match", [
+    ({"along": "dipole"}, "real field model"),
+    ({"along": 3.0}, "field model name or a field object"),
+    ({"along": "igrf", "along_goals": {"orbit": 3}}, "along_goals"),
+    ({"along": "igrf", "along_goals": {"orbits": 2, "settle_orbits": 2}}, "settle_orbits"),
+    ({"along": "igrf", "along_goals": {"inertias": [5]}}, "inertias"),
+    ({"along": "igrf", "along_goals": {"angle_limit_deg": -1}}, "angle_limit_deg"),
+    ({"along": "igrf", "along_goals": {"epochs": [-1.0]}}, "epochs"),
+])
+def test_bad_along_input_is_refused(cubesat, start, inertias, kw, match):
+    with pytest.raises(InputError, match=match):
+        rm.tune_minimax(cubesat, start, inertias=inertias, progress=False, **kw)
+
+
+def test_an_orbit_phase_gain_is_refused_along_a_real_field(cubesat, start):
+    with pytest.raises(InputError, match="field-phase schedule"):
+        rm.tune_minimax(cubesat, replace(start, schedule="orbit"), along="igrf", progress=False)
