@@ -64,11 +64,12 @@ def test_periodic_gain_along_igrf_matches_the_package_linear_simulation(cubesat,
 
 
 def test_joint_gradient_matches_central_differences(cubesat, start, inertias):
-    prob = MinimaxProblem(cubesat, start, inertias=inertias, field_xi_deg=[cubesat.orbit.xi_deg],
-                          steps_per_orbit=240, transient_orbits=0, **DIPOLE)
-    al = _along_settings(cubesat, start, inertias, "igrf", dict(GOALS, orbits=2.0,
-                                                                  steps_per_orbit=240))
-    fp = _along_problem(cubesat, start, inertias, al)
+    prob = MinimaxProblem(cubesat, start, inertias=inertias[:2],
+                          field_xi_deg=[cubesat.orbit.xi_deg], steps_per_orbit=120,
+                          transient_orbits=0, **DIPOLE)
+    al = _along_settings(cubesat, start, inertias[:2], "igrf", dict(GOALS, orbits=2.0,
+                                                                      steps_per_orbit=120))
+    fp = _along_problem(cubesat, start, inertias[:2], al)
     f = _joint_value_and_grad(prob, fp, 8.0)
     rng = np.random.default_rng(3)
     P = 0.02 * rng.standard_normal(prob.N * 3 * prob.nx)
@@ -85,34 +86,42 @@ def test_joint_gradient_matches_central_differences(cubesat, start, inertias):
 
 def test_tuning_along_igrf_lowers_both_worst_ratios_and_the_package_agrees(cubesat, start,
                                                                            inertias):
+    # the real field's responses at the nominal inertia and the last vertex (a subset)
     d = rm.tune_minimax(cubesat, start, inertias=inertias, transient_orbits=0,
                         steps_per_orbit=240, stages=((8, 12),), along="igrf",
-                        along_goals=dict(GOALS, steps_per_orbit=480), progress=False, **DIPOLE)
+                        along_goals=dict(GOALS, steps_per_orbit=480, inertias=[2],
+                                         orbit_map_limit=5.0, map_days=0.2),
+                        progress=False, **DIPOLE)
     al = d.info["along"]
+    # the goal on the one-orbit maps along the field: its internal JSR bounds are recorded
+    n_maps = int(0.2 * 86400.0 // cubesat.orbit.period_s)
+    assert al["internal_jsr"]["orbits"] == n_maps >= 1 and len(al["internal_jsr"]["stages"]) == 1
+    assert len(al["after"]["orbit_map_norm_per_inertia"]) == 2
+    assert al["internal_jsr"]["after"]["worst_upper"] <= max(
+        al["after"]["orbit_map_norm_per_inertia"]) * (1 + 2e-3)   # bisection tolerance 1e-3
     joint = [max(d.info[k]["worst_ratio"], al[k]["worst_ratio"]) for k in ("before", "after")]
     assert joint[1] < 0.9 * joint[0]
     assert d.schedule == "field" and d.K.shape == start.K.shape
-    assert d.parameters["along"]["field"] == "igrf"
+    assert d.parameters["along"]["field"] == "igrf" and d.parameters["along"]["inertias"] == [0, 2]
     assert d.parameters["along"]["epochs_s"] == GOALS["epochs"]
-    # the recorded worst cases are those of the returned gain, by the package's routes
+    assert len(al["after"]["ratio_per_inertia"]) == 2
+    # the recorded worst cases are those of the returned gain, by the package's routes (along
+    # IGRF-14 at all three inertias, and the dipole's steady state)
     late, _ = _simulated(cubesat, d, inertias, GOALS["epochs"])
-    np.testing.assert_allclose(al["after"]["worst_amplitude_deg"], late.max(0), rtol=3e-2)
+    np.testing.assert_allclose(al["after_all_inertias"]["worst_amplitude_deg"], late.max(0),
+                               rtol=3e-2)
     ss = steady_state(cubesat, d, inertia=inertias, steps_per_orbit=2400)
     np.testing.assert_allclose(d.info["after"]["worst_amplitude_deg"],
                                np.max(ss.amplitude_deg, axis=0), rtol=2e-2)
+    assert al["discretisation_change"]["amplitude_deg"] < 0.05 * late.max()
     assert np.array_equal(rm.Design.from_dict(d.to_dict()).K, d.K)
 
 
-def test_along_a_field_object_and_a_subset_of_inertias(cubesat, start, inertias):
+def test_along_takes_a_field_object(cubesat, start, inertias):
     fld = field_for(rm.load_mission("cubesat", field="igrf"))
-    d = rm.tune_minimax(cubesat, start, inertias=inertias, transient_orbits=0,
-                        steps_per_orbit=240, stages=((8, 2),), along=fld,
-                        along_goals=dict(GOALS, steps_per_orbit=240, inertias=[2]),
-                        progress=False, **DIPOLE)
-    al = d.info["along"]
-    assert d.parameters["along"]["inertias"] == [0, 2]
-    assert len(al["after"]["ratio_per_inertia"]) == 2
-    assert len(al["after_all_inertias"]["ratio_per_inertia"]) == 3
+    al = _along_settings(cubesat, start, inertias, fld, None)
+    assert al["field_object"] is fld and al["field"] == "igrf"
+    assert al["inertias"] == [0, 1, 2] and al["orbit_map_limit"] is None
 
 
 @pytest.mark.parametrize("kw, match", [

@@ -33,8 +33,11 @@ field. With ``along``, the linear loop's responses from ``x0`` along that field 
 the mission's orbit, from ``epochs`` start times, ``orbits`` orbits each, the gain's phase read
 from the field at each step) add the ratios of :func:`~robustmag.tune_minimax_table`: every
 |angle| after ``settle_orbits`` over ``angle_limit_deg``, before over ``early_limit_deg``, every
-dipole component over ``dipole_limit_Am2``. The objective is the log of the ``p``-norm of the
-ratios of both models; one gain meets the dipole's periodic goals and the real field's.
+dipole component over ``dipole_limit_Am2``, and with ``orbit_map_limit`` the norms of the
+one-orbit maps along the field (the responses from one ``x0`` are not the loop's stability:
+tuned on them alone, some orbit's map of the day can come to grow). The objective is the log of
+the ``p``-norm of the ratios of both models; one gain meets the dipole's periodic goals and the
+real field's.
 Theory and measurements: docs/designs.md ("Minimax tuning").
 """
 
@@ -318,8 +321,11 @@ def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
         Settings of those responses (defaults :data:`ALONG_GOALS`): ``epochs`` (a number over a
         day, or offsets [s] from the field's epoch), ``orbits``, ``settle_orbits``,
         ``angle_limit_deg`` (after ``settle_orbits``), ``early_limit_deg`` (before),
-        ``dipole_limit_Am2``, ``steps_per_orbit`` and ``inertias`` (indices into ``inertias``;
-        None: all of them).
+        ``dipole_limit_Am2``, ``steps_per_orbit``, ``inertias`` (indices into ``inertias``;
+        None: all of them), and ``orbit_map_limit`` / ``map_days``: the goal on the one-orbit
+        maps of ``map_days`` days along the field (as in
+        :func:`~robustmag.tune_minimax_table`, each stage's metric the common quadratic
+        Lyapunov function of every inertia's maps at the stage's start; None: no such goal).
     progress : bool
         tqdm bar over the iterations (stderr).
 
@@ -377,8 +383,9 @@ def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
     P = np.zeros(prob.N * 3 * prob.nx)
     fld_prob = None
     if al is not None:
-        fld_prob = _along_problem(mission, design, inertias[al["inertias"]], al)
+        fld_prob = _along_problem(mission, design, inertias[al["inertias"]], al, maps=True)
         along_before = fld_prob.metrics(K)
+        jsr = []
         # one parameter vector: both problems scale the gain in the same way
         if not (np.allclose(fld_prob.K0, prob.K0) and np.allclose(fld_prob.colscale,
                                                                     prob.colscale)):
@@ -392,6 +399,10 @@ def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
     for p, iters in stages:
         if iters == 0:
             continue
+        if fld_prob is not None and al["map_orbits"]:
+            # each stage's metric: the CQLF of every inertia's one-orbit maps at its start
+            from .minimax_table import _lyapunov
+            jsr.append(_lyapunov(fld_prob, P))
         vg = prob.value_and_grad(p) if fld_prob is None else _joint_value_and_grad(
             prob, fld_prob, p)
         res = _lbfgs(vg, prob.jnp, P, iters, bar,
@@ -423,6 +434,12 @@ def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
         parameters["along"] = {k: v for k, v in al.items() if k != "field_object"}
         info["along"] = _along_results(mission, design, inertias, al, fld_prob, along_before,
                                        Kt)
+        if al["map_orbits"]:
+            from .minimax_table import _lyapunov
+            info["along"]["internal_jsr"] = {
+                "orbits": al["map_orbits"], "stages": jsr, "after": _lyapunov(fld_prob, P),
+                "note": "bounds on the internal model's one-orbit maps (Taylor steps) at the "
+                        "problem's inertias, not a certificate: use joint_spectral_radius"}
     info["seconds"] = time.perf_counter() - t0
     return replace(design, K=Kt, kind=kind, parameters=parameters, info=info)
 
@@ -430,7 +447,7 @@ def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
 #: Defaults of ``tune_minimax(along_goals=...)``: the responses from x0 along a real field.
 ALONG_GOALS = {"epochs": 3, "orbits": 16.0, "settle_orbits": 3.0, "angle_limit_deg": 0.8,
                "early_limit_deg": 8.0, "dipole_limit_Am2": 200.0, "steps_per_orbit": 288,
-               "inertias": None}
+               "inertias": None, "orbit_map_limit": None, "map_days": 1.0}
 
 
 def _along_settings(mission, design, inertias, along, goals) -> dict:
@@ -478,7 +495,17 @@ def _along_settings(mission, design, inertias, along, goals) -> dict:
         if idx is None or idx[0] < 0 or idx[-1] >= n:
             raise InputError(f"along_goals['inertias']: expected indices into inertias "
                              f"(0..{n - 1}), got {g['inertias']!r}", "along_goals")
+    map_limit = (None if g["orbit_map_limit"] is None
+                 else _positive("along_goals['orbit_map_limit']", g["orbit_map_limit"]))
+    map_days = _positive("along_goals['map_days']", g["map_days"])
+    n_maps = int(math.floor(map_days * 86400.0 / mission.orbit.period_s * (1 + 1e-12)))
+    if map_limit is not None and n_maps < 1:
+        raise InputError(f"along_goals['map_days']: expected at least one orbit "
+                         f"({mission.orbit.period_s / 86400.0:.4g} days), got {map_days:g}",
+                         "along_goals")
     return {"field": name, "field_object": fld, "epochs_s": E.tolist(), "orbits": orbits,
+            "orbit_map_limit": map_limit, "map_days": map_days,
+            "map_orbits": n_maps if map_limit is not None else 0,
             "settle_orbits": settle,
             "angle_limit_deg": _positive("along_goals['angle_limit_deg']", g["angle_limit_deg"]),
             "early_limit_deg": _positive("along_goals['early_limit_deg']", g["early_limit_deg"]),
@@ -488,7 +515,9 @@ def _along_settings(mission, design, inertias, along, goals) -> dict:
             "inertias": idx}
 
 
-def _along_problem(mission, design, inertias, al, steps=None):
+def _along_problem(mission, design, inertias, al, steps=None, maps=False):
+    """The real field's model (:class:`~robustmag.design.minimax_table.TableMinimaxProblem`);
+    ``maps``: with the goal on the one-orbit maps."""
     from .minimax_table import TableMinimaxProblem
     return TableMinimaxProblem(
         mission, design, inertias=inertias, epochs_s=np.asarray(al["epochs_s"]),
@@ -496,7 +525,8 @@ def _along_problem(mission, design, inertias, al, steps=None):
         angle_limit_deg=al["angle_limit_deg"], early_limit_deg=al["early_limit_deg"],
         dipole_limit_Am2=al["dipole_limit_Am2"], correction="periodic",
         steps_per_orbit=al["steps_per_orbit"] if steps is None else steps,
-        field=al["field_object"])
+        field=al["field_object"], map_limit=al["orbit_map_limit"] if maps else None,
+        map_orbits=al["map_orbits"] if maps else 0)
 
 
 def _joint_value_and_grad(prob, fld_prob, p):

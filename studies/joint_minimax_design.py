@@ -1,0 +1,164 @@
+"""Make the GOCE design for both fields: one field-phase gain tuned minimax in the dipole and along IGRF-14.
+
+Starts from the periodic LQR with the projected torque as input and its 48 phase gains chosen
+by the measured field's phase (``rm.design_periodic_lqr(m, gain_input="torque",
+schedule="field", phases=48)``), tunes every gain entry with ``rm.tune_minimax`` for the
+package's dipole field (nominal inertia + 32 box vertices: worst steady |angle| <= 0.7 deg,
+dipole <= 45 A m^2 steady and from x0, nominal roll/yaw <= 0.1 deg, rho <= 0.5) **and** along
+IGRF-14 (``along="igrf"``: the linear responses from x0 at three start epochs over a day, 16
+orbits each, |angle| after orbit 3 <= 0.8 deg, before <= 8 deg, dipole <= 200 A m^2, at the
+nominal inertia and one vertex of each group of four that behave alike; RUNS), then checks it
+on what it was not tuned on and records the checks in the file: the certificates (continuous
+and sampled at the mission's Ts, 500 samples + search), the package's steady state over the
+box, the transient from x0 at 192 start phases over the box (RK4), the nonlinear Monte Carlo
+in the dipole and in IGRF-14 (500 random inertias + 32 vertices + nominal, 3 epochs, 16
+orbits, saturation) and the joint spectral radius over a day of IGRF-14 orbits at the
+vertices. Needs jax (``pip install "robustmag[minimax]"``). Results: docs/designs.md
+("Minimax tuning for both fields").
+
+    python studies/joint_minimax_design.py [-o robustmag/designs/goce-joint-minimax.json]
+        [--resume FILE | --recheck FILE]
+"""
+
+import argparse
+import json
+import os
+import sys
+import time
+from dataclasses import replace
+
+import numpy as np
+
+import robustmag as rm
+from robustmag.model.field import field_for
+from robustmag.simulation.linear import simulate_linear
+from robustmag.studies.real_field import amplitude_stats
+
+EPOCHS, ORBITS, SAMPLES, SEED = 3, 16, 500, 0
+ALONG = dict(epochs=EPOCHS, orbits=float(ORBITS), settle_orbits=3.0, early_limit_deg=8.0,
+             dipole_limit_Am2=200.0)
+GROUPS = [1, 5, 9, 13, 17, 21, 25, 29]          # one vertex of each group of four alike
+# Each run: the dipole problem (steps per orbit, transient orbits and start phases, goals), the
+# responses along IGRF-14 (goals, steps, inertias, goal on the day's one-orbit maps) and the
+# smoothing stages. Run 1 from the LQR; run 2 from run 1 (after it, IGRF-14's nonlinear Monte
+# Carlo reached 2.5 deg and one orbit map of the day grew by 1.65: the goal on the maps; the
+# four inertias worst along IGRF-14 added; the goals set at the targets with a margin)
+RUNS = (
+    dict(steps_per_orbit=576, transient_orbits=1, transient_starts=8, angle_limit_deg=0.7,
+         dipole_limit_Am2=45.0, nominal_limit_deg=0.1, rho_limit=0.5,
+         along=dict(ALONG, angle_limit_deg=0.8, steps_per_orbit=288, inertias=GROUPS),
+         stages=((16, 60), (32, 60), (64, 60))),
+    dict(steps_per_orbit=576, transient_orbits=1, transient_starts=24, angle_limit_deg=0.76,
+         dipole_limit_Am2=47.5, nominal_limit_deg=0.095, rho_limit=0.47,
+         along=dict(ALONG, angle_limit_deg=0.9, steps_per_orbit=576,
+                    inertias=sorted(GROUPS + [3, 4, 6, 7]), orbit_map_limit=0.8),
+         stages=((64, 50), (128, 50))),
+)
+TRANSIENT_STARTS = 192
+
+
+def _checks(m, d):
+    """What the design was not tuned on: certificates, steady state, transients, Monte Carlo in
+    both fields, the joint spectral radius in IGRF-14."""
+    igrf = field_for(m, "igrf")
+    box = m.spacecraft.inertia_box
+    Js = np.concatenate([m.spacecraft.inertia_kgm2[None], box.vertices()])
+    out = {}
+    t = time.perf_counter()
+    cert = {}
+    for ts in (None, m.controller.sample_time_s):
+        c = rm.certify(m, d, samples=SAMPLES, seed=SEED, search=True, sample_time_s=ts)
+        cert["continuous" if ts is None else f"sampled {ts:g} s"] = {
+            "verdict": c.verdict, "worst_rho": float(c.worst_rho)}
+    out["certificates"] = cert
+    ss = rm.steady_state(m, d, inertia=Js, steps_per_orbit=2400)
+    out["steady_state"] = {"worst_amplitude_deg": np.max(ss.amplitude_deg, 0).tolist(),
+                           "nominal_amplitude_deg": ss.amplitude_deg[0].tolist(),
+                           "peak_dipole_Am2": float(np.max(ss.peak_dipole_Am2)),
+                           "steps_per_orbit": 2400, "inertias": "nominal + 32 vertices"}
+    T = m.orbit.period_s
+    pk = [float(np.max(simulate_linear(m, d, orbits=3, t0_s=k * T / TRANSIENT_STARTS,
+                                       inertia=Js).peak_dipole_Am2))
+          for k in range(TRANSIENT_STARTS)]
+    out["transient_from_x0"] = {"start_phases": TRANSIENT_STARTS, "orbits": 3,
+                                "inertias": "nominal + 32 vertices", "integrator": "RK4",
+                                "peak_dipole_Am2": max(pk), "least_peak_Am2": min(pk),
+                                "worst_start_phase": int(np.argmax(pk))}
+    for name, fld in (("dipole", None), ("igrf", igrf)):
+        t1 = time.perf_counter()
+        mc = rm.monte_carlo(m, d, samples=SAMPLES, orbits=ORBITS, seed=SEED, model="nonlinear",
+                            epochs=EPOCHS, field=fld)
+        s = amplitude_stats(mc)
+        out[f"monte_carlo_{name}"] = {
+            "samples": SAMPLES, "vertices": 32, "epochs": EPOCHS, "orbits": ORBITS, "seed": SEED,
+            "model": "nonlinear", "n_runs": s["n_runs"], "tumbled": s["n_tumbled"],
+            "nominal_tumbled": s["nominal_tumbled"],
+            "worst_after_orbit_3_deg": np.asarray(s["worst_deg"]).tolist(),
+            "p95_after_orbit_3_deg": np.asarray(s["p95_deg"]).tolist(),
+            "nominal_after_orbit_3_deg": np.asarray(s["nominal_worst_deg"]).tolist(),
+            "peak_dipole_Am2": float(np.max(mc.metrics["peak_dipole_Am2"])),
+            "seconds": time.perf_counter() - t1}
+        print(json.dumps({name: out[f"monte_carlo_{name}"]}), flush=True)
+    t1 = time.perf_counter()
+    j = rm.joint_spectral_radius(m, d, days=1.0, field=igrf)
+    out["joint_spectral_radius_igrf"] = {
+        "days": 1.0, "inertias": "box vertices", "verdict": str(j.verdict),
+        "upper": float(j.worst_upper), "lower": float(j.worst_lower),
+        "worst_vertex": int(j.worst_index), "seconds": time.perf_counter() - t1}
+    out["fields"] = ("certificates, steady state, transients and the first Monte Carlo: the "
+                     "package's dipole; the second Monte Carlo and the joint spectral radius: "
+                     "IGRF-14 along the mission's orbit from its epoch")
+    out["seconds"] = time.perf_counter() - t
+    return out
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("-o", "--output", default="robustmag/designs/goce-joint-minimax.json")
+    ap.add_argument("--resume", help="a design file written by an earlier run: run only the "
+                    "last entry of RUNS from it")
+    ap.add_argument("--recheck", help="a design file written by an earlier run: redo only its "
+                    "checks and write it to --output")
+    args = ap.parse_args(argv)
+    m = rm.load_mission("goce")
+    t0 = time.perf_counter()
+    if args.recheck:
+        d = rm.load_design(args.recheck)
+        start, runs = d.info["start"], d.info["runs"]
+    else:
+        if args.resume:
+            d = rm.load_design(args.resume)
+            start, runs, todo = (d.info.get("start", d.label), list(d.info.get("runs", [])),
+                                 RUNS[-1:])
+        else:
+            d = rm.design_periodic_lqr(m, gain_input="torque", schedule="field", phases=48)
+            start, runs, todo = d.label, [], RUNS
+        for run in todo:
+            kw = {k: v for k, v in run.items() if k != "along"}
+            d = rm.tune_minimax(m, d, along="igrf", along_goals=run["along"], **kw)
+            al = d.info["along"]
+            runs.append({**{k: v for k, v in kw.items() if k != "stages"},
+                         "stages": [list(s) for s in run["stages"]],
+                         "along": d.parameters["along"], "after": d.info["after"],
+                         "along_internal_jsr": al.get("internal_jsr"),
+                         "along_after": al.get("after_all_inertias", al["after"]),
+                         "discretisation_change": d.info["discretisation_change"],
+                         "along_discretisation_change": al["discretisation_change"],
+                         "seconds": d.info["seconds"]})
+            print(json.dumps({"after": d.info["after"], "along": runs[-1]["along_after"]}),
+                  flush=True)
+    checks = _checks(m, d)
+    print(json.dumps(checks), flush=True)
+    cert = checks["certificates"]
+    d = replace(d, info={**d.info, "start": start, "runs": runs, "checks": checks,
+                         "certified": all(v["verdict"] == "stable" for v in cert.values()),
+                         "seconds_total": time.perf_counter() - t0,
+                         "generator": "studies/joint_minimax_design.py"})
+    out = os.path.abspath(args.output)
+    d.save(out)                                   # atomic (temporary file, then rename)
+    print("wrote", out, f"({time.perf_counter() - t0:.0f} s)", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
