@@ -129,6 +129,8 @@ def test_along_takes_a_field_object(cubesat, start, inertias):
     ({"along": 3.0}, "field model name or a field object"),
     ({"along": "igrf", "along_goals": {"orbit": 3}}, "along_goals"),
     ({"along": "igrf", "along_goals": {"orbits": 2, "settle_orbits": 2}}, "settle_orbits"),
+    ({"along": "igrf", "along_goals": {"settle_orbits": "three"}}, "settle_orbits"),
+    ({"along": "igrf", "along_goals": {"orbit_map_limit": 0.8, "map_days": 0.01}}, "map_days"),
     ({"along": "igrf", "along_goals": {"inertias": [5]}}, "inertias"),
     ({"along": "igrf", "along_goals": {"angle_limit_deg": -1}}, "angle_limit_deg"),
     ({"along": "igrf", "along_goals": {"epochs": [-1.0]}}, "epochs"),

@@ -321,8 +321,8 @@ def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
         Settings of those responses (defaults :data:`ALONG_GOALS`): ``epochs`` (a number over a
         day, or offsets [s] from the field's epoch), ``orbits``, ``settle_orbits``,
         ``angle_limit_deg`` (after ``settle_orbits``), ``early_limit_deg`` (before),
-        ``dipole_limit_Am2``, ``steps_per_orbit``, ``inertias`` (indices into ``inertias``;
-        None: all of them), and ``orbit_map_limit`` / ``map_days``: the goal on the one-orbit
+        ``dipole_limit_Am2``, ``steps_per_orbit``, ``inertias`` (indices into ``inertias``,
+        the first always among them; None: all of them), and ``orbit_map_limit`` / ``map_days``: the goal on the one-orbit
         maps of ``map_days`` days along the field (as in
         :func:`~robustmag.tune_minimax_table`, each stage's metric the common quadratic
         Lyapunov function of every inertia's maps at the stage's start; None: no such goal).
@@ -479,7 +479,10 @@ def _along_settings(mission, design, inertias, along, goals) -> dict:
         g.update(goals)
     E = _epochs(g["epochs"])
     orbits = _positive("along_goals['orbits']", g["orbits"])
-    settle = float(g["settle_orbits"])
+    try:
+        settle = float(g["settle_orbits"])
+    except (TypeError, ValueError):
+        settle = math.nan
     if not (math.isfinite(settle) and 0 <= settle < orbits):
         raise InputError(f"along_goals['settle_orbits']: expected 0 <= settle_orbits < orbits "
                          f"({orbits:g}), got {g['settle_orbits']!r}", "along_goals")
