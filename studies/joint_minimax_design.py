@@ -3,11 +3,12 @@
 Starts from the periodic LQR with the projected torque as input and its 48 phase gains chosen
 by the measured field's phase (``rm.design_periodic_lqr(m, gain_input="torque",
 schedule="field", phases=48)``), tunes every gain entry with ``rm.tune_minimax`` for the
-package's dipole field (nominal inertia + 32 box vertices: worst steady |angle| <= 0.7 deg,
-dipole <= 45 A m^2 steady and from x0, nominal roll/yaw <= 0.1 deg, rho <= 0.5) **and** along
-IGRF-14 (``along="igrf"``: the linear responses from x0 at three start epochs over a day, 16
-orbits each, |angle| after orbit 3 <= 0.8 deg, before <= 8 deg, dipole <= 200 A m^2, at the
-nominal inertia and one vertex of each group of four that behave alike; RUNS), then checks it
+package's dipole field (nominal inertia + 32 box vertices: worst steady |angle|, dipoles steady
+and from x0, nominal roll/yaw, rho) **and** along IGRF-14 (``along="igrf"``: the linear
+responses from x0 at three start epochs over a day, 16 orbits each, |angle| after orbit 3,
+before it <= 8 deg, dipole <= 200 A m^2, at the nominal inertia and some vertices; in the second
+run also the day's one-orbit maps), two runs with the goals of RUNS (about 57 min on 2 cores,
+then 8 min of checks), then checks it
 on what it was not tuned on and records the checks in the file: the certificates (continuous
 and sampled at the mission's Ts, 500 samples + search), the package's steady state over the
 box, the transient from x0 at 192 start phases over the box (RK4), the nonlinear Monte Carlo
