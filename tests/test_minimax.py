@@ -48,17 +48,11 @@ def test_internal_model_matches_the_package_steady_state(goce, start, inertias):
     assert mt["nominal_rho"] == pytest.approx(rho[0], rel=2e-3)
 
 
-def test_gradient_matches_central_differences(goce, start, inertias):
+def test_gradient_matches_central_differences(goce, start, inertias, directional_derivatives):
     prob = _problem(goce, start, inertias, transient_orbits=1)
     f = prob.value_and_grad(8.0)
-    rng = np.random.default_rng(3)
-    P = 0.02 * rng.standard_normal(prob.N * 3 * prob.nx)
-    v = rng.standard_normal(P.size)
-    v /= np.linalg.norm(v)
-    _, g = f(P)
-    eps = 1e-5
-    fd = (float(f(P + eps * v)[0]) - float(f(P - eps * v)[0])) / (2 * eps)
-    assert float(np.dot(np.asarray(g), v)) == pytest.approx(fd, rel=1e-5, abs=1e-9)
+    P, gv, fd = directional_derivatives(f, prob.N * 3 * prob.nx, 3)
+    assert gv == pytest.approx(fd, rel=1e-5, abs=1e-9)
 
 
 def test_objective_bounds_the_log_of_the_worst_ratio(goce, start, inertias):

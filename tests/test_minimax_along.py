@@ -63,7 +63,8 @@ def test_periodic_gain_along_igrf_matches_the_package_linear_simulation(cubesat,
     assert mt["peak_dipole_Am2"] == pytest.approx(dip.max(), rel=3e-2)
 
 
-def test_joint_gradient_matches_central_differences(cubesat, start, inertias):
+def test_joint_gradient_matches_central_differences(cubesat, start, inertias,
+                                                    directional_derivatives):
     prob = MinimaxProblem(cubesat, start, inertias=inertias[:2],
                           field_xi_deg=[cubesat.orbit.xi_deg], steps_per_orbit=120,
                           transient_orbits=0, **DIPOLE)
@@ -71,14 +72,8 @@ def test_joint_gradient_matches_central_differences(cubesat, start, inertias):
                                                                       steps_per_orbit=120))
     fp = _along_problem(cubesat, start, inertias[:2], al)
     f = _joint_value_and_grad(prob, fp, 8.0)
-    rng = np.random.default_rng(3)
-    P = 0.02 * rng.standard_normal(prob.N * 3 * prob.nx)
-    v = rng.standard_normal(P.size)
-    v /= np.linalg.norm(v)
-    _, g = f(P)
-    eps = 1e-5
-    fd = (float(f(P + eps * v)[0]) - float(f(P - eps * v)[0])) / (2 * eps)
-    assert float(np.dot(np.asarray(g), v)) == pytest.approx(fd, rel=1e-5, abs=1e-9)
+    P, gv, fd = directional_derivatives(f, prob.N * 3 * prob.nx, 3)
+    assert gv == pytest.approx(fd, rel=1e-5, abs=1e-9)
     # the joint objective bounds the log of the worst ratio of both models
     r = max(prob.metrics(prob.gain(P))["worst_ratio"], fp.metrics(prob.gain(P))["worst_ratio"])
     assert np.log(r) <= float(f(P)[0]) + 1e-9

@@ -66,17 +66,12 @@ def test_internal_model_matches_the_package_linear_simulation(real, table, inert
     assert mt["peak_dipole_Am2"] == pytest.approx(dip.max(), rel=2e-2)
 
 
-def test_gradient_matches_central_differences(real, table, inertias):
+def test_gradient_matches_central_differences(real, table, inertias,
+                                              directional_derivatives):
     prob = _problem(real, table, inertias, [0.0], orbits=2)
     f = prob.value_and_grad(8.0)
-    rng = np.random.default_rng(5)
-    P = 0.02 * rng.standard_normal(prob.npar)
-    v = rng.standard_normal(P.size)
-    v /= np.linalg.norm(v)
-    _, g = f(P)
-    eps = 1e-5
-    fd = (float(f(P + eps * v)[0]) - float(f(P - eps * v)[0])) / (2 * eps)
-    assert float(np.dot(np.asarray(g), v)) == pytest.approx(fd, rel=1e-5, abs=1e-9)
+    P, gv, fd = directional_derivatives(f, prob.npar, 5)
+    assert gv == pytest.approx(fd, rel=1e-5, abs=1e-9)
 
 
 def test_periodic_correction_is_the_same_in_every_orbit(real, table, inertias):

@@ -8,7 +8,6 @@ import pytest
 import robustmag as rm
 from robustmag.errors import InputError
 from robustmag.model.field import field_for
-from robustmag.simulation.nonlinear import simulate_nonlinear
 
 
 @pytest.fixture(scope="module")
@@ -45,18 +44,14 @@ def test_file_says_what_it_is(design):
     assert "goce-igrf-minimax" in designs_for("goce", time_tables=True)
 
 
-def test_nonlinear_runs_at_the_vertices_stay_within_the_recorded_worst(goce, design, igrf):
+def test_nonlinear_runs_at_the_vertices_stay_within_the_recorded_worst(goce, design, igrf,
+                                                                       igrf_vertex_runs):
     # the nominal inertia and the 32 vertices at the Monte Carlo's three epochs, 16 orbits,
     # saturation at 400 A m^2: part of the generator's runs, so within its worst
     mc = design.info["checks"]["monte_carlo_igrf"]
     box = goce.spacecraft.inertia_box
     J = np.concatenate([goce.spacecraft.inertia_kgm2[None], box.vertices()])
-    worst, nominal = np.zeros(3), np.zeros(3)
-    for e in np.arange(3) * 86400.0 / 3:
-        r = simulate_nonlinear(goce, design, orbits=16, inertia=J, field=igrf, t0_s=e)
-        assert not np.any(r.tumbled)
-        late = r.orbit_amplitude_deg[:, 3:].max(axis=1)                   # after orbit 3
-        worst, nominal = np.maximum(worst, late[1:].max(0)), np.maximum(nominal, late[0])
+    worst, nominal = igrf_vertex_runs(goce, design, J, igrf)
     assert np.all(worst <= np.asarray(mc["worst_after_orbit_3_deg"]) + 1e-9)
     np.testing.assert_allclose(nominal, mc["nominal_after_orbit_3_deg"], rtol=1e-9)
     assert worst.max() > 0.5                               # a real response, not a trivial one

@@ -8,7 +8,6 @@ import pytest
 
 import robustmag as rm
 from robustmag.model.field import field_for
-from robustmag.simulation.nonlinear import simulate_nonlinear
 
 
 @pytest.fixture(scope="module")
@@ -60,16 +59,12 @@ def test_steady_state_and_certificate_are_what_the_file_records(goce, design, in
         design.info["checks"]["certificates"]["continuous"]["worst_rho"], rel=1e-6)
 
 
-def test_igrf_runs_at_the_vertices_stay_within_the_recorded_worst(goce, design, inertias, igrf):
+def test_igrf_runs_at_the_vertices_stay_within_the_recorded_worst(goce, design, inertias, igrf,
+                                                                  igrf_vertex_runs):
     # nominal + 32 vertices at the Monte Carlo's three epochs, 16 orbits, saturation: part of
     # the generator's runs, so within its worst; the tuning's linear model along IGRF-14 agrees
     mc = design.info["checks"]["monte_carlo_igrf"]
-    worst, nominal = np.zeros(3), np.zeros(3)
-    for e in np.arange(3) * 86400.0 / 3:
-        r = simulate_nonlinear(goce, design, orbits=16, inertia=inertias, field=igrf, t0_s=e)
-        assert not np.any(r.tumbled)
-        late = r.orbit_amplitude_deg[:, 3:].max(axis=1)                   # after orbit 3
-        worst, nominal = np.maximum(worst, late[1:].max(0)), np.maximum(nominal, late[0])
+    worst, nominal = igrf_vertex_runs(goce, design, inertias, igrf)
     assert np.all(worst <= np.asarray(mc["worst_after_orbit_3_deg"]) + 1e-9)
     np.testing.assert_allclose(nominal, mc["nominal_after_orbit_3_deg"], rtol=1e-9)
     internal = design.info["along"]["after_all_inertias"]["worst_amplitude_deg"]
