@@ -102,3 +102,33 @@ def test_schedule_round_trip_and_errors(goce, periodic, tmp_path):
     with pytest.raises(InputError, match="sampled-data"):
         loop.multipliers()
     assert np.isfinite(loop.multipliers(60.0, method="magnus6").spectral_radius)
+
+
+@pytest.mark.parametrize("gain_input", ["torque", "dipole"])
+def test_mirrored_inclination_is_the_half_orbit_shifted_loop(goce, periodic, gain_input):
+    # field(180 - xi, th) = -field(xi, th + pi): at the mirrored inclination the field-phase loop
+    # with the gains shifted by half an orbit (and negated for a dipole input, whose torque
+    # m x b is odd in b; the projected torque is even) is the loop at xi shifted by half an
+    # orbit, so it has the same multipliers and, without the holding torque (the residual
+    # dipole's torque is odd in b), the same steady amplitudes. Without the shift it is a
+    # different loop.
+    K = periodic.K if gain_input == "torque" else periodic.K * 2e4
+    sign = 1.0 if gain_input == "torque" else -1.0
+    d = rm.Design(K=K, q=periodic.q, gain_input=gain_input, schedule="field")
+    shifted = rm.Design(K=sign * np.roll(K, -N_PHASES // 2, axis=0), q=periodic.q,
+                        gain_input=gain_input, schedule="field")
+    f, g = _field(goce, 0.0, 96.0), _field(goce, 0.0, 84.0)
+    t = np.linspace(0.0, f.period_s, 257)
+    assert np.allclose(g(t), -f(t + 0.5 * f.period_s), rtol=0, atol=1e-12 * f.strength_T)
+    J = goce.spacecraft.inertia_box.vertices()[:3]
+    a = rm.PeriodicLoop(goce, d, inertias=J, field=f, holding_torque=False)
+    b = rm.PeriodicLoop(goce, shifted, inertias=J, field=g, holding_torque=False)
+    c = rm.PeriodicLoop(goce, d, inertias=J, field=g, holding_torque=False)
+    ma, mb, mc = (np.sort_complex(x.multipliers().multipliers) for x in (a, b, c))
+    assert np.allclose(mb, ma, rtol=0, atol=1e-8 * np.abs(ma).max())
+    assert not np.allclose(mc, ma, rtol=0, atol=1e-3 * np.abs(ma).max())
+    if gain_input == "torque":
+        sa, sb = (rm.steady_state(goce, x, steps_per_orbit=96 * N_PHASES) for x in (a, b))
+        assert np.all(np.isfinite(sa.amplitude_deg))
+        assert np.allclose(sb.amplitude_deg, sa.amplitude_deg, rtol=1e-8)
+        assert np.allclose(sb.peak_dipole_Am2, sa.peak_dipole_Am2, rtol=1e-8)
