@@ -24,7 +24,7 @@ from .lmi_formulations import LMISolution
 
 SOLVER_OPTIONS = {
     "CLARABEL": {"tol_gap_abs": 1e-7, "tol_gap_rel": 1e-7, "tol_feas": 1e-8, "max_iter": 500},
-    "SCS": {"eps_abs": 1e-6, "eps_rel": 1e-6, "max_iters": 50000},
+    "SCS": {"eps_abs": 1e-7, "eps_rel": 1e-7, "max_iters": 50000},
 }
 """Solver tolerances. A status of "optimal" under these is still only accepted after the
 independent numpy re-verification (:func:`robustmag.design.lmi_verify.verify`)."""

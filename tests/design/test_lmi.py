@@ -159,7 +159,7 @@ def test_averaged_designs_are_reproducible_from_their_parameters(goce):
 def test_scs_and_clarabel_agree(goce, nominal_solution):
     _, sol = nominal_solution
     d = design_lmi(goce, **NOMINAL_AVERAGED, solver="scs")
-    # SCS (first order, eps 1e-6) and Clarabel (interior point) on the same LMIs
+    # SCS (first order, eps 1e-7) and Clarabel (interior point) on the same LMIs
     assert d.info["solver"] == "SCS"
     assert d.info["hinf_gamma"] == pytest.approx(sol.scalars["gamma"], rel=1e-3)
 
