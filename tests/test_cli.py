@@ -211,7 +211,8 @@ def test_design_lmi_is_the_plain_lmi_and_shipped_designs_load_by_name(capsys, tm
     tuned = rm.load_design("goce-tuned")
     assert tuned.kind == "lmi+tuned"
     F = np.asarray(tuned.info["provenance"]["tuning"]["gain_factors"])
-    assert np.allclose(tuned.K, plain.K * F, rtol=1e-7, atol=1e-12)
+    # to the LMI solver's reproducibility across machines (tests/design/test_files.py)
+    assert np.allclose(tuned.K, plain.K * F, rtol=0, atol=1e-4 * np.abs(tuned.K).max())
     # --no-tuning: the same call of design_lmi (the synthesis is not re-run: its result is
     # handed back), the same file
     (kw_plain, made), = calls

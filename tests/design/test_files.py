@@ -67,8 +67,17 @@ def test_shipped_tuned_gain_is_the_lmi_gain_times_its_factors(goce, pure, tuned)
     from robustmag.workflows.tuning import apply_factors, gain_mask
     F = np.asarray(tuned.info["provenance"]["tuning"]["gain_factors"])
     assert np.array_equal(F, np.asarray(tuned.parameters["gain_factors"]))
-    assert np.array_equal(tuned.K, apply_factors(pure.K, F))          # bit for bit
-    assert np.array_equal(np.asarray(tuned.info["reference_K"]), pure.K)
+    # The LMI's minimiser is fixed only to the interior-point solver's tolerances: the same code
+    # and options re-solved on another machine (BLAS, CPU, solver build) gave gains within 7e-6
+    # of the largest entry (1e-2 relative in the smallest entries, along flat directions of the
+    # objective). Changed options or factors move the gain by O(1): 1e-4 of its scale tells them
+    # apart.
+    ref = np.asarray(tuned.info["reference_K"])
+    scale = np.abs(ref).max()
+    assert np.allclose(pure.K, ref, rtol=0, atol=1e-4 * scale)
+    assert np.allclose(tuned.K, apply_factors(ref, F), rtol=1e-15, atol=0)   # the file itself
+    assert np.allclose(tuned.K, apply_factors(pure.K, F), rtol=0,
+                       atol=1e-4 * np.abs(tuned.K).max())
     # the LMI parameters recorded in the file reproduce the reference gain
     lmi_params = tuned.info["provenance"]["lmi"]["parameters"]
     assert lmi_params == pure.parameters

@@ -32,7 +32,10 @@ def test_products_of_inertia_bias_matches_closed_form(goce):
     for J in goce.spacecraft.inertia_box.vertices()[::7]:
         lm = linearize(J, w0)
         # docs/model.md (the holding torque): holding the LORF attitude needs w0^2 [4 J23, -3 J13, -J12]
-        assert np.allclose(-lm.bias_torque, holding_torque(J, w0), rtol=1e-12, atol=1e-22)
+        # a zero component is a difference of terms of order w0^2 |J|: its rounding (1e-22 on one
+        # machine) is relative to that scale
+        scale = w0 ** 2 * np.abs(J).max()
+        assert np.allclose(-lm.bias_torque, holding_torque(J, w0), rtol=1e-12, atol=1e-14 * scale)
 
 
 def test_linearisation_matches_finite_differences(goce):
