@@ -5,6 +5,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import robustmag as rm
@@ -91,15 +92,18 @@ def test_real_field_study_quick(tmp_path):
     doc = json.loads((out / "results.json").read_text())
     res = doc["results"]
     names = [r["design"] for r in res["summary"]]
-    assert names[:4] == ["thesis LQR (q1=13)", "goce-tuned", "periodic LQR",
-                         "periodic LQR, torque input, field-phase"]
+    shipped = ["goce-joint-minimax", "goce-periodic-lmi", "goce-tuned",
+               "goce-minimax (recommended in the dipole)"]
+    assert names[:5] == ["thesis LQR (q1=13)", *shipped]
+    names = [names[0], names[3], *names[5:]]     # the others, in the order of the earlier rows
+    assert names[2:4] == ["periodic LQR", "periodic LQR, torque input, field-phase"]
     assert names[4].startswith("robust periodic LMI") and len(names) == 7
     assert names[5] == "LQR along the field (time table)"
     assert names[6] == "recommended in IGRF-14 (minimax-tuned table)"
     assert len(res["field_error"]) == 16                      # the orbits of one day
     assert all(0.9 < r["RMS |b| ratio"] < 1.1 for r in res["field_error"])
     mc = [r for r in res["monte_carlo"] if r.get("box runs")]
-    assert len(mc) == 13 and {r["field"] for r in mc} == {"IGRF-14", "dipole"}
+    assert len(mc) == 19 and {r["field"] for r in mc} == {"IGRF-14", "dipole"}
     # the recommended IGRF-14 table flies in IGRF-14 only (no periodic twin): n/a elsewhere
     assert [r["field"] for r in mc if r["design"] == names[6]] == ["IGRF-14"]
     rec = {r["design"]: r for r in res["summary"]}[names[6]]
@@ -138,6 +142,23 @@ def test_real_field_study_lists_the_shipped_igrf_design_and_knows_its_span(goce)
     assert 2 / 3 + 16 * T_day <= table_days(goce, d) < 2.0
     assert table_days(goce, rm.load_design("goce")) == float("inf")
     assert RECOMMENDED_IGRF_NAME not in designs_to_study(rm.load_mission("cubesat"), field=object())
+
+
+def test_real_field_study_flies_every_shipped_periodic_design(goce):
+    # the shipped periodic designs (not the IGRF-14 table) are studied as periodic designs, in
+    # both fields; the one recommended in the dipole comes last and says so
+    from robustmag.design.files import RECOMMENDED, designs_for
+    from robustmag.studies.real_field import RECOMMENDED_DIPOLE_SUFFIX, shipped_to_study
+    rows = shipped_to_study(goce)
+    assert sorted(n.removesuffix(RECOMMENDED_DIPOLE_SUFFIX) for n in rows) == sorted(
+        designs_for("goce"))
+    assert list(rows)[-1] == RECOMMENDED["goce"] + RECOMMENDED_DIPOLE_SUFFIX
+    files = designs_for("goce")
+    for name, (make, opts) in rows.items():
+        d = make()
+        assert np.array_equal(d.gains, files[name.removesuffix(RECOMMENDED_DIPOLE_SUFFIX)].gains)
+        assert d.schedule != "time" and "only_along" not in opts
+    assert shipped_to_study(rm.load_mission("cubesat")) == {}
 
 
 @pytest.mark.parametrize("kw, field", [({"orbits": 3.0}, "orbits"), ({"days": 0.01}, "days"),

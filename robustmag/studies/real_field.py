@@ -2,10 +2,12 @@
 
 Every design, certificate and result of the package so far uses the periodic dipole model
 (2.14) of the thesis (Introzzi 2010, see docs/references.md); docs/field.md describes the real
-field. For seven GOCE designs -- the thesis's averaged LQR (q1 = 13), the shipped tuned design
-``goce-tuned``, the periodic LQR (dipole input; and torque input scheduled on the measured field
-phase), the robust periodic LMI and the LQR solved along IGRF-14 itself (a time table of gains,
-:data:`FIELD_LQR`) -- and the design recommended in IGRF-14 (``load_design("goce",
+field. For the GOCE designs -- the thesis's averaged LQR (q1 = 13), the mission's shipped periodic
+designs (``designs_for``: the tuned constant gain ``goce-tuned``, the pure periodic LMI, the design
+recommended in the dipole ``goce-minimax`` and the one tuned for both fields
+``goce-joint-minimax``), the periodic LQR (dipole input; and torque input scheduled on the
+measured field phase), the robust periodic LMI and the LQR solved along IGRF-14 itself (a time
+table of gains, :data:`FIELD_LQR`) -- and the design recommended in IGRF-14 (``load_design("goce",
 field="igrf")``, that table minimax-tuned along IGRF-14; IGRF-14 results only) this study reports
 
 * the error of the package's dipole against IGRF-14, orbit by orbit over one day (RMS
@@ -36,7 +38,7 @@ import numpy as np
 from .. import validate
 from ..certify.robust import certify
 from ..design.bound import performance_bound
-from ..design.files import RECOMMENDED_IN_FIELD, load_design
+from ..design.files import RECOMMENDED, RECOMMENDED_IN_FIELD, designs_for, load_design
 from ..design.lqr import design_lqr
 from ..design.periodic_lqr import design_periodic_lqr
 from ..errors import InfeasibleDesign, InputError, SolverFailure, VerificationError
@@ -66,6 +68,8 @@ FIELD_LQR = {"gain_input": "torque", "phases": 48, "axis_weights": (30.0, 1.0, 1
 #: Study name of the shipped design recommended in IGRF-14 (``load_design(name, field="igrf")``,
 #: for the missions that have one).
 RECOMMENDED_IGRF_NAME = "recommended in IGRF-14 (minimax-tuned table)"
+#: Appended to the study name of the shipped design recommended in the package's dipole.
+RECOMMENDED_DIPOLE_SUFFIX = " (recommended in the dipole)"
 FIELDS = ("igrf", "dipole")
 FIELD_NAMES = {"igrf": "IGRF-14", "dipole": "package dipole"}
 
@@ -139,11 +143,24 @@ def table_days(mission, design) -> float:
     return design.K.shape[0] / design.slots_per_orbit * mission.orbit.period_s / 86400.0
 
 
+def shipped_to_study(mission) -> dict:
+    """``{name: (make, settings)}`` of the mission's shipped periodic designs
+    (:func:`~robustmag.design.files.designs_for`), named by their files; the one recommended in
+    the package's dipole (:data:`~robustmag.design.files.RECOMMENDED`) comes last and gets
+    :data:`RECOMMENDED_DIPOLE_SUFFIX`."""
+    rec = RECOMMENDED.get(mission.name)
+    out = {}
+    for name in sorted(designs_for(mission.name), key=lambda n: (n == rec, n)):  # recommended last
+        label = name + (RECOMMENDED_DIPOLE_SUFFIX if name == rec else "")
+        out[label] = ((lambda n=name: load_design(n)), {"call": f"load_design({name!r})"})
+    return out
+
+
 def designs_to_study(mission, *, quick: bool = False, field=None, days=None) -> dict:
     """``{name: (make, settings)}``: the designs of the study, built by ``make()``.
 
-    The thesis's LQR (``design_lqr(mission, q=(13, 1, 1))``), the shipped ``goce-tuned``, the
-    periodic LQR (``design_periodic_lqr(mission)``; and with the projected torque as input,
+    The thesis's LQR (``design_lqr(mission, q=(13, 1, 1))``), the mission's shipped periodic
+    designs (:func:`shipped_to_study`), the periodic LQR (``design_periodic_lqr(mission)``; and with the projected torque as input,
     scheduled on the measured field phase) and the robust periodic LMI
     (:data:`LMI_SETTINGS`; with ``quick`` at the nominal inertia only, which is fast but not
     robust over the box). With a ``field`` that is not periodic, also the LQR along that field
@@ -163,7 +180,7 @@ def designs_to_study(mission, *, quick: bool = False, field=None, days=None) -> 
     out = {
         "thesis LQR (q1=13)": (lambda: design_lqr(mission, q=(13.0, 1.0, 1.0)),
                                {"call": "design_lqr", "q": [13.0, 1.0, 1.0]}),
-        "goce-tuned": (lambda: load_design("goce-tuned"), {"call": "load_design('goce-tuned')"}),
+        **shipped_to_study(mission),
         "periodic LQR": (lambda: design_periodic_lqr(mission, phases=ph),
                          {"call": "design_periodic_lqr", "phases": ph}),
         "periodic LQR, torque input, field-phase": (
