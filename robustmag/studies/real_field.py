@@ -160,8 +160,9 @@ def designs_to_study(mission, *, quick: bool = False, field=None, days=None) -> 
     """``{name: (make, settings)}``: the designs of the study, built by ``make()``.
 
     The thesis's LQR (``design_lqr(mission, q=(13, 1, 1))``), the mission's shipped periodic
-    designs (:func:`shipped_to_study`), the periodic LQR (``design_periodic_lqr(mission)``; and with the projected torque as input,
-    scheduled on the measured field phase) and the robust periodic LMI
+    designs (:func:`shipped_to_study`), the periodic LQR (``design_periodic_lqr(mission)``; and
+    with the projected torque as input, scheduled on the measured field phase) and the robust
+    periodic LMI
     (:data:`LMI_SETTINGS`; with ``quick`` at the nominal inertia only, which is fast but not
     robust over the box). With a ``field`` that is not periodic, also the LQR along that field
     (:func:`field_lqr`, a time table over ``days`` from its epoch), whose twin in a periodic
