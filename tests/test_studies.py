@@ -70,7 +70,7 @@ def test_lqr_vs_lmi_study_quick(tmp_path):
         if r["design"].startswith("robust periodic LMI"):
             assert r["certificate"] == "stable" and r["worst rho (box)"] < 0.5
 
-@pytest.mark.slow      # ~60 s; its workflows (field, Monte Carlo, JSR) are unit-tested in tests/workflows
+@pytest.mark.slow      # ~3 min; its workflows (field, Monte Carlo, JSR) are unit-tested in tests/workflows
 def test_real_field_study_quick(tmp_path):
     # the whole study on reduced settings (2 samples, 1 epoch, 5 orbits, JSR over 4 orbits at
     # 2 vertices, 3 family members, the LMI at the nominal inertia): a smoke test of the path
