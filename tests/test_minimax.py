@@ -122,3 +122,18 @@ def test_transients_from_several_start_phases_match_the_package(goce, start, ine
         ref.append(np.max(sim.peak_dipole_Am2))
     assert p2 == pytest.approx(max(ref), rel=2e-2)
     assert p2 > 1.05 * p1 and max(ref) == pytest.approx(ref[2])   # the half-orbit start binds
+
+
+def test_x0_dipole_at_every_step_matches_the_loop_control(goce, start, inertias):
+    # with x0_dipole_every_step the peak dipole is also the command's at x0 at every step
+    # midpoint, from PeriodicLoop.control (an independent route)
+    plain = _problem(goce, start, inertias, transient_orbits=1)
+    every = _problem(goce, start, inertias, transient_orbits=1, x0_dipole_every_step=True)
+    p0, p1 = plain.metrics(start.K)["peak_dipole_Am2"], every.metrics(start.K)["peak_dipole_Am2"]
+    tm = (np.arange(every.S) + 0.5) * every.h
+    _, m = rm.PeriodicLoop(goce, start).control(tm, np.asarray(goce.x0))
+    ref = float(np.abs(m).max())
+    assert p1 == pytest.approx(max(p0, ref), rel=1e-9)
+    assert ref > 1.05 * p0                       # this gain peaks at x0 away from the node
+    with pytest.raises(InputError, match="x0_dipole_every_step"):
+        rm.tune_minimax(goce, start, x0_dipole_every_step=1, progress=False)

@@ -142,7 +142,7 @@ class MinimaxProblem:
 
     def __init__(self, mission, design, *, inertias, field_xi_deg, angle_limit_deg,
                  dipole_limit_Am2, nominal_limit_deg, rho_limit, steps_per_orbit,
-                 transient_orbits, transient_starts=1):
+                 transient_orbits, transient_starts=1, x0_dipole_every_step=False):
         jax, jnp = _jax()
         self.jax, self.jnp = jax, jnp
         self.mission, self.design = mission, design
@@ -187,6 +187,7 @@ class MinimaxProblem:
                        math.radians(nominal_limit_deg), float(rho_limit))
         self.ntr = transient_orbits
         self.nstarts = transient_starts
+        self.x0_every = bool(x0_dipole_every_step)
         j = jnp.asarray
         self._c = dict(A=j(A), B=j(B), G=j(np.stack(G)), Cb=j(np.stack(Cb)),
                        kidx=j(np.stack(kidx)), fid=j(self.fid), bw=j(np.concatenate(bw, 0) / sc),
@@ -240,6 +241,8 @@ class MinimaxProblem:
                 # back to the step order of the orbit (Fm is indexed by step)
                 starts.append(jnp.roll(jnp.concatenate([x_end[None], Xt[:-1]], 0), s0, axis=0))
                 starts.append(jnp.roll(Xt, s0, axis=0))
+        if self.x0_every:        # x0 itself at every step: the first instant from any start
+            starts.append(jnp.broadcast_to(c["x0"], (S, n, nx)))
         Xall = jnp.stack(starts)                                # (k, S, n, nx)
         dip = -jnp.einsum("nsij,ksnj->ksni", Fm, Xall)
         rho = jnp.max(jnp.abs(jnp.linalg.eigvals(M)), axis=1)
@@ -284,8 +287,9 @@ def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
                  angle_limit_deg: float = 0.7, dipole_limit_Am2: float = 45.0,
                  nominal_limit_deg: float = 0.1, rho_limit: float = 0.5,
                  steps_per_orbit: int = 576, transient_orbits: int = 1,
-                 transient_starts: int = 1, stages=DEFAULT_STAGES, along=None,
-                 along_goals=None, progress: bool = True) -> Design:
+                 transient_starts: int = 1, x0_dipole_every_step: bool = False,
+                 stages=DEFAULT_STAGES, along=None, along_goals=None,
+                 progress: bool = True) -> Design:
     """Tune every entry of a periodic gain for the worst case (module notes).
 
     Parameters
@@ -309,6 +313,11 @@ def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
     transient_starts : int
         Start phases of that response, equally spaced over the orbit from the ascending node
         (1: the node only; a gain tuned for one start can be aggressive at the others).
+    x0_dipole_every_step : bool
+        Also the dipole of the command at ``x0`` at every step of the orbit (with
+        ``transient_orbits`` > 0): the first instant of the response from any start phase,
+        where its peak dipole usually is. Cheap; a few ``transient_starts`` sample the whole
+        orbit's start phases only coarsely, and the gain can peak between them.
     stages : sequence of (p, iterations)
         Smoothing stages of the max (L-BFGS iterations at each ``p``).
     along : {"igrf", "tilted-dipole"} or field object, optional
@@ -370,6 +379,11 @@ def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
     steps = _count("steps_per_orbit", steps_per_orbit)
     ntr = _count("transient_orbits", transient_orbits, 0)
     nst = _count("transient_starts", transient_starts)
+    if not isinstance(x0_dipole_every_step, (bool, np.bool_)):
+        raise InputError(f"x0_dipole_every_step: expected True or False, got "
+                         f"{x0_dipole_every_step!r}", "x0_dipole_every_step")
+    tr = dict(transient_orbits=ntr, transient_starts=nst,
+              x0_dipole_every_step=bool(x0_dipole_every_step))
     stages = _stages(stages)
 
     al = None if along is None else _along_settings(mission, design, inertias, along,
@@ -377,8 +391,7 @@ def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
 
     t0 = time.perf_counter()
     prob = MinimaxProblem(mission, design, inertias=inertias, field_xi_deg=xi,
-                          steps_per_orbit=steps, transient_orbits=ntr, transient_starts=nst,
-                          **limits)
+                          steps_per_orbit=steps, **tr, **limits)
     before = prob.metrics(K)
     P = np.zeros(prob.N * 3 * prob.nx)
     fld_prob = None
@@ -416,8 +429,7 @@ def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
     Kt = prob.gain(P)
     after = prob.metrics(Kt)
     fine = MinimaxProblem(mission, design, inertias=inertias, field_xi_deg=xi,
-                          steps_per_orbit=2 * prob.S, transient_orbits=ntr,
-                          transient_starts=nst, **limits).metrics(Kt)
+                          steps_per_orbit=2 * prob.S, **tr, **limits).metrics(Kt)
     change = {"amplitude_deg": float(np.max(np.abs(np.subtract(fine["worst_amplitude_deg"],
                                                                after["worst_amplitude_deg"])))),
               "peak_dipole_Am2": abs(fine["peak_dipole_Am2"] - after["peak_dipole_Am2"]),
@@ -426,7 +438,7 @@ def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
     parameters = {"tuned_from": {"kind": design.kind, "label": getattr(design, "label", ""),
                                  "parameters": design.parameters},
                   "field_xi_deg": xi, "inertias": inertias.tolist(), "steps_per_orbit": prob.S,
-                  "transient_orbits": ntr, "transient_starts": nst, "stages": [list(s) for s in stages], **limits}
+                  **tr, "stages": [list(s) for s in stages], **limits}
     info = {"method": "minimax tuning (goal attainment, L-BFGS, jax gradients)",
             "before": before, "after": after, "stages": history,
             "discretisation_change": change, "certified": False}
