@@ -6,9 +6,10 @@ schedule="field", phases=48)``), tunes every gain entry with ``rm.tune_minimax``
 package's dipole field (nominal inertia + 32 box vertices: worst steady |angle|, dipoles steady
 and from x0, nominal roll/yaw, rho) **and** along IGRF-14 (``along="igrf"``: the linear
 responses from x0 at three start epochs over a day, 16 orbits each, |angle| after orbit 3,
-before it <= 8 deg, dipole <= 200 A m^2, at the nominal inertia and some vertices; in the second
-run also the day's one-orbit maps), two runs with the goals of RUNS (about 57 min on 2 cores,
-then 8 min of checks), then checks it
+before it <= 8 deg, dipole <= 200 A m^2, at the nominal inertia and some vertices, in the last
+run all of them; from the second run also the day's one-orbit maps), five runs with the goals
+of RUNS (runs 1-2 about 57 min on 2 cores, runs 3-4 22 min, run 5 28 min, then 8 min of
+checks), then checks it
 on what it was not tuned on and records the checks in the file: the certificates (continuous
 and sampled at the mission's Ts, 500 samples + search), the package's steady state over the
 box, the transient from x0 at 192 start phases over the box (RK4), the nonlinear Monte Carlo
@@ -18,7 +19,7 @@ vertices. Needs jax (``pip install "robustmag[minimax]"``). Results: docs/design
 ("Minimax tuning for both fields").
 
     python studies/joint_minimax_design.py [-o robustmag/designs/goce-joint-minimax.json]
-        [--resume FILE | --recheck FILE]
+        [--resume FILE [--until N] [--no-checks] | --recheck FILE]
 """
 
 import argparse
@@ -54,6 +55,27 @@ RUNS = (
          along=dict(ALONG, angle_limit_deg=0.9, steps_per_orbit=576,
                     inertias=sorted(GROUPS + [3, 4, 6, 7]), orbit_map_limit=0.8),
          stages=((64, 50), (128, 50))),
+    # runs 3-5 from run 2's file: the transient from 48 start phases (from 192, run 2's
+    # transient reached 106 A m^2), the goals moved towards the targets with the margin given
+    # to the dipole's (run 2 balanced every ratio at 1.11), the map goal at 0.9
+    dict(steps_per_orbit=576, transient_orbits=1, transient_starts=48, angle_limit_deg=0.76,
+         dipole_limit_Am2=47.5, nominal_limit_deg=0.095, rho_limit=0.47,
+         along=dict(ALONG, angle_limit_deg=0.9, steps_per_orbit=576,
+                    inertias=sorted(GROUPS + [3, 4, 6, 7]), orbit_map_limit=0.8),
+         stages=((64, 40), (128, 40))),
+    dict(steps_per_orbit=576, transient_orbits=1, transient_starts=48, angle_limit_deg=0.78,
+         dipole_limit_Am2=48.5, nominal_limit_deg=0.097, rho_limit=0.47,
+         along=dict(ALONG, angle_limit_deg=0.95, steps_per_orbit=576,
+                    inertias=sorted(GROUPS + [3, 4, 6, 7]), orbit_map_limit=0.9),
+         stages=((64, 40), (128, 40))),
+    # run 5: the transient from 96 start phases and the command's dipole at x0 at every step
+    # (from 192 start phases run 4's transient reached 64 A m^2, between the 48), along IGRF-14
+    # all 33 inertias (run 4 reached 1.02 deg at inertias it was not tuned on)
+    dict(steps_per_orbit=576, transient_orbits=1, transient_starts=96, x0_dipole_every_step=True,
+         angle_limit_deg=0.775, dipole_limit_Am2=48.0, nominal_limit_deg=0.097, rho_limit=0.47,
+         along=dict(ALONG, angle_limit_deg=0.95, steps_per_orbit=576, inertias=None,
+                    orbit_map_limit=0.9),
+         stages=((64, 40), (128, 40))),
 )
 TRANSIENT_STARTS = 192
 
@@ -116,21 +138,30 @@ def _checks(m, d):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("-o", "--output", default="robustmag/designs/goce-joint-minimax.json")
-    ap.add_argument("--resume", help="a design file written by an earlier run: run only the "
-                    "last entry of RUNS from it")
+    ap.add_argument("--resume", help="a design file written by an earlier run: run the "
+                    "entries of RUNS after those it records, from it")
     ap.add_argument("--recheck", help="a design file written by an earlier run: redo only its "
                     "checks and write it to --output")
+    ap.add_argument("--until", type=int, default=None, help="with --resume: stop after this "
+                    "many entries of RUNS (default all)")
+    ap.add_argument("--no-checks", action="store_true", help="write the tuned design without "
+                    "its checks (an intermediate file to --resume from)")
     args = ap.parse_args(argv)
     m = rm.load_mission("goce")
     t0 = time.perf_counter()
+    run_1 = None
     if args.recheck:
         d = rm.load_design(args.recheck)
-        start, runs = d.info["start"], d.info["runs"]
+        start, runs, run_1 = d.info["start"], d.info["runs"], d.info.get("run_1")
     else:
         if args.resume:
             d = rm.load_design(args.resume)
-            start, runs, todo = (d.info.get("start", d.label), list(d.info.get("runs", [])),
-                                 RUNS[-1:])
+            runs, run_1 = list(d.info.get("runs", [])), d.info.get("run_1")
+            # run 1 of the first shipped file was a probe's, recorded apart (info["run_1"])
+            done = len(runs) + (run_1 is not None)
+            start, todo = d.info.get("start", d.label), RUNS[done:args.until]
+            if not todo:
+                ap.error(f"--resume: {args.resume} records {done} runs; nothing left to run")
         else:
             d = rm.design_periodic_lqr(m, gain_input="torque", schedule="field", phases=48)
             start, runs, todo = d.label, [], RUNS
@@ -148,11 +179,15 @@ def main(argv=None):
                          "seconds": d.info["seconds"]})
             print(json.dumps({"after": d.info["after"], "along": runs[-1]["along_after"]}),
                   flush=True)
-    checks = _checks(m, d)
-    print(json.dumps(checks), flush=True)
-    cert = checks["certificates"]
-    d = replace(d, info={**d.info, "start": start, "runs": runs, "checks": checks,
-                         "certified": all(v["verdict"] == "stable" for v in cert.values()),
+    if args.no_checks:
+        checks, certified = None, False
+    else:
+        checks = _checks(m, d)
+        print(json.dumps(checks), flush=True)
+        certified = all(v["verdict"] == "stable" for v in checks["certificates"].values())
+    extra = {} if run_1 is None else {"run_1": run_1}
+    d = replace(d, info={**d.info, **extra, "start": start, "runs": runs, "checks": checks,
+                         "certified": certified,
                          "seconds_total": time.perf_counter() - t0,
                          "generator": "studies/joint_minimax_design.py"})
     out = os.path.abspath(args.output)

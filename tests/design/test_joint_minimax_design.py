@@ -31,7 +31,8 @@ def test_file_says_what_it_is(design):
     assert design.schedule == "field" and design.gain_input == "torque"
     assert design.K.shape == (48, 3, 6) and design.integral == ()
     along = design.parameters["along"]
-    assert along["field"] == "igrf" and along["orbit_map_limit"] == 0.8
+    assert along["field"] == "igrf" and along["orbit_map_limit"] == 0.9
+    assert len(design.info["runs"]) == 4 and "run_1" in design.info      # runs 2-5 and run 1
     assert design.info["certified"] is True
     c = design.info["checks"]
     # no tumble in either field's 1596 nonlinear box runs, a JSR bound < 1 over IGRF-14's day
@@ -39,7 +40,8 @@ def test_file_says_what_it_is(design):
         assert c[f"monte_carlo_{f}"]["n_runs"] == 1596 and c[f"monte_carlo_{f}"]["tumbled"] == 0
     assert c["joint_spectral_radius_igrf"]["verdict"] == "stable"
     assert c["joint_spectral_radius_igrf"]["lower"] <= c["joint_spectral_radius_igrf"]["upper"] < 1
-    # it is not the recommended design: it misses the goals by up to 6 % (the transient by 2x)
+    # it is not the recommended design: its transient dipole from some start phases (53 A m^2)
+    # and its worst yaw after orbit 3 in IGRF-14 (1.044 deg) miss the goals
     assert rm.load_design("goce").info["shipped_as"] != "goce-joint-minimax"
 
 
@@ -67,7 +69,8 @@ def test_igrf_runs_at_the_vertices_stay_within_the_recorded_worst(goce, design, 
     worst, nominal = igrf_vertex_runs(goce, design, inertias, igrf)
     assert np.all(worst <= np.asarray(mc["worst_after_orbit_3_deg"]) + 1e-9)
     np.testing.assert_allclose(nominal, mc["nominal_after_orbit_3_deg"], rtol=1e-9)
-    internal = design.info["along"]["after_all_inertias"]["worst_amplitude_deg"]
+    al = design.info["along"]             # the last run was tuned along IGRF-14 at all of them
+    internal = al.get("after_all_inertias", al["after"])["worst_amplitude_deg"]
     np.testing.assert_allclose(worst, internal, rtol=0.1)       # linear, unsaturated: 10 %
 
 
