@@ -147,6 +147,8 @@ def main(argv=None):
     ap.add_argument("--no-checks", action="store_true", help="write the tuned design without "
                     "its checks (an intermediate file to --resume from)")
     args = ap.parse_args(argv)
+    if args.until is not None and not args.resume:
+        ap.error("--until: only with --resume")
     m = rm.load_mission("goce")
     t0 = time.perf_counter()
     run_1 = None

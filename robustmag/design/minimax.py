@@ -241,7 +241,7 @@ class MinimaxProblem:
                 # back to the step order of the orbit (Fm is indexed by step)
                 starts.append(jnp.roll(jnp.concatenate([x_end[None], Xt[:-1]], 0), s0, axis=0))
                 starts.append(jnp.roll(Xt, s0, axis=0))
-        if self.x0_every:        # x0 itself at every step: the first instant from any start
+        if self.x0_every and self.ntr:   # x0 at every step: the first instant from any start
             starts.append(jnp.broadcast_to(c["x0"], (S, n, nx)))
         Xall = jnp.stack(starts)                                # (k, S, n, nx)
         dip = -jnp.einsum("nsij,ksnj->ksni", Fm, Xall)
