@@ -232,10 +232,11 @@ def test_rerun_replaces_the_whole_report_folder(capsys, tmp_path, files):
     out_dir = tmp_path / "s"
     assert cli(capsys, "simulate", "goce", files["ok"], "--orbits", "1", "-o", out_dir)[0] == 0
     (out_dir / "stale_figure.png").write_bytes(b"old")
-    before = (out_dir / "results.json").read_text()
+    # mark the old results (its timestamp has 1 s resolution: two fast runs can write the same)
+    (out_dir / "results.json").write_text("old run")
     assert cli(capsys, "simulate", "goce", files["ok"], "--orbits", "1", "-o", out_dir)[0] == 0
     assert not (out_dir / "stale_figure.png").exists()          # nothing of the old run survives
-    assert (out_dir / "results.json").read_text() != before
+    assert json.loads((out_dir / "results.json").read_text())["title"].startswith("Simulation")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["s"]   # no temporary sibling left
 
 
