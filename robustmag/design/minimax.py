@@ -49,6 +49,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from .. import validate
 from ..errors import InputError
 from ..mission import load_mission
 from ..model.allocation import weighted_projection
@@ -379,11 +380,9 @@ def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
     steps = _count("steps_per_orbit", steps_per_orbit)
     ntr = _count("transient_orbits", transient_orbits, 0)
     nst = _count("transient_starts", transient_starts)
-    if not isinstance(x0_dipole_every_step, (bool, np.bool_)):
-        raise InputError(f"x0_dipole_every_step: expected True or False, got "
-                         f"{x0_dipole_every_step!r}", "x0_dipole_every_step")
     tr = dict(transient_orbits=ntr, transient_starts=nst,
-              x0_dipole_every_step=bool(x0_dipole_every_step))
+              x0_dipole_every_step=validate.boolean(x0_dipole_every_step,
+                                                    "x0_dipole_every_step"))
     stages = _stages(stages)
 
     al = None if along is None else _along_settings(mission, design, inertias, along,
