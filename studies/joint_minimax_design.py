@@ -6,10 +6,10 @@ schedule="field", phases=48)``), tunes every gain entry with ``rm.tune_minimax``
 package's dipole field (nominal inertia + 32 box vertices: worst steady |angle|, dipoles steady
 and from x0, nominal roll/yaw, rho) **and** along IGRF-14 (``along="igrf"``: the linear
 responses from x0 at three start epochs over a day, 16 orbits each, |angle| after orbit 3,
-before it <= 8 deg, dipole <= 200 A m^2, at the nominal inertia and some vertices, in the last two
-runs all of them; from the second run also the day's one-orbit maps), six runs with the goals
-of RUNS (runs 1-2 about 57 min on 2 cores, runs 3-4 22 min, run 5 28 min, run 6 14 min, then
-4-8 min of checks), then checks it
+before it <= 8 deg, dipole <= 200 A m^2, at the nominal inertia and some vertices, in the last three
+runs all of them; from the second run also the day's one-orbit maps), seven runs with the goals
+of RUNS (runs 1-2 about 57 min on 2 cores, runs 3-4 22 min, run 5 28 min, run 6 14 min, run 7
+23 min, then 3-8 min of checks), then checks it
 on what it was not tuned on and records the checks in the file: the certificates (continuous
 and sampled at the mission's Ts, 500 samples + search), the package's steady state over the
 box, the transient from x0 at 192 start phases over the box (RK4), the nonlinear Monte Carlo
@@ -83,6 +83,13 @@ RUNS = (
     dict(steps_per_orbit=576, transient_orbits=2, transient_starts=96, x0_dipole_every_step=True,
          angle_limit_deg=0.775, dipole_limit_Am2=48.0, nominal_limit_deg=0.097, rho_limit=0.47,
          along=dict(ALONG, angle_limit_deg=0.92, steps_per_orbit=576, inertias=None,
+                    orbit_map_limit=0.9),
+         stages=((128, 40),)),
+    # run 7: run 6 with 0.90 along IGRF-14 (run 6's nonlinear IGRF-14 Monte Carlo reached
+    # 1.010 deg yaw after orbit 3 with 0.93 in the linear internal model)
+    dict(steps_per_orbit=576, transient_orbits=2, transient_starts=96, x0_dipole_every_step=True,
+         angle_limit_deg=0.775, dipole_limit_Am2=48.0, nominal_limit_deg=0.097, rho_limit=0.47,
+         along=dict(ALONG, angle_limit_deg=0.90, steps_per_orbit=576, inertias=None,
                     orbit_map_limit=0.9),
          stages=((128, 40),)),
 )

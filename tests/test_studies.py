@@ -92,8 +92,8 @@ def test_real_field_study_quick(tmp_path):
     doc = json.loads((out / "results.json").read_text())
     res = doc["results"]
     names = [r["design"] for r in res["summary"]]
-    shipped = ["goce-joint-minimax", "goce-periodic-lmi", "goce-tuned",
-               "goce-minimax (recommended in the dipole)"]
+    shipped = ["goce-minimax", "goce-periodic-lmi", "goce-tuned",
+               "goce-joint-minimax (recommended)"]
     assert names[:5] == ["thesis LQR (q1=13)", *shipped]
     names = [names[0], names[3], *names[5:]]     # the others, in the order of the earlier rows
     assert names[2:4] == ["periodic LQR", "periodic LQR, torque input, field-phase"]
@@ -146,17 +146,17 @@ def test_real_field_study_lists_the_shipped_igrf_design_and_knows_its_span(goce)
 
 def test_real_field_study_flies_every_shipped_periodic_design(goce):
     # the shipped periodic designs (not the IGRF-14 table) are studied as periodic designs, in
-    # both fields; the one recommended in the dipole comes last and says so
+    # both fields; the recommended one comes last and says so
     from robustmag.design.files import RECOMMENDED, designs_for
-    from robustmag.studies.real_field import RECOMMENDED_DIPOLE_SUFFIX, shipped_to_study
+    from robustmag.studies.real_field import RECOMMENDED_SUFFIX, shipped_to_study
     rows = shipped_to_study(goce)
-    assert sorted(n.removesuffix(RECOMMENDED_DIPOLE_SUFFIX) for n in rows) == sorted(
+    assert sorted(n.removesuffix(RECOMMENDED_SUFFIX) for n in rows) == sorted(
         designs_for("goce"))
-    assert list(rows)[-1] == RECOMMENDED["goce"] + RECOMMENDED_DIPOLE_SUFFIX
+    assert list(rows)[-1] == RECOMMENDED["goce"] + RECOMMENDED_SUFFIX
     files = designs_for("goce")
     for name, (make, opts) in rows.items():
         d = make()
-        assert np.array_equal(d.gains, files[name.removesuffix(RECOMMENDED_DIPOLE_SUFFIX)].gains)
+        assert np.array_equal(d.gains, files[name.removesuffix(RECOMMENDED_SUFFIX)].gains)
         assert d.schedule != "time" and "only_along" not in opts
     assert shipped_to_study(rm.load_mission("cubesat")) == {}
 

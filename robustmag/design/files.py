@@ -17,16 +17,19 @@ DESIGNS_DIR = Path(__file__).resolve().parent.parent / "designs"
 """Folder of the shipped design files."""
 
 
-RECOMMENDED = {"goce": "goce-minimax"}
+RECOMMENDED = {"goce": "goce-joint-minimax"}
 """The recommended design of a shipped mission, loaded by the mission's name
-(``rm.load_design("goce")``). GOCE: the periodic LQR with every gain entry tuned minimax over the
-inertia box (48 phases on the measured field phase, torque input): worst steady roll/pitch/yaw
-0.599/0.596/0.600 deg over the box against a floor of 0.525 deg for any controller, nominal
-roll/yaw 0.084/0.081 deg, dipoles <= 30 A m^2 steady and <= 44 A m^2 from x0 (192 start phases),
-certified worst rho 0.287 (continuous) / 0.291 (sampled at 1 s) -- in the package's dipole field
-only: it tumbles in IGRF-14 (docs/designs.md, "Recorded designs"; there use
-``load_design("goce", field="igrf")``). ``goce-periodic-lmi`` (a pure LMI synthesis) has the
-larger stability margin (rho 0.047, proven over the whole box at Ts = 1 s) at 3.25 deg."""
+(``rm.load_design("goce")``). GOCE: ``goce-joint-minimax``, the periodic LQR (48 phases on the
+measured field phase, torque input) with every gain entry tuned minimax over the inertia box in
+the package's dipole *and* along IGRF-14's prediction at the nominal inertia and the 32 vertices:
+worst steady roll/pitch/yaw 0.788/0.734/0.796 deg over the box (the floor for any controller is
+0.525 deg), nominal roll/yaw 0.099/0.099 deg, dipoles <= 21 A m^2 steady and <= 50 A m^2 from
+x0 (192 start phases), certified worst rho 0.345 (continuous and sampled at 1 s); in IGRF-14 no
+tumble in the nonlinear Monte Carlo over the box (1596 runs), worst after the third orbit
+0.94/0.93/0.99 deg, joint-spectral-radius bound 0.916 over a day (docs/designs.md, "Recorded
+designs"). In the dipole alone ``goce-minimax`` is closer to the floor (0.60 deg) but tumbles in
+IGRF-14; ``goce-periodic-lmi`` (a pure LMI synthesis) has the larger stability margin (rho 0.047,
+proven over the whole box at Ts = 1 s) at 3.25 deg."""
 
 
 RECOMMENDED_IN_FIELD = {("goce", "igrf"): "goce-igrf-minimax"}
@@ -36,7 +39,7 @@ minimax along it (a time table from the mission's epoch, 2026-01-01, over 27 orb
 in the nonlinear IGRF-14 Monte Carlo over the box (1596 runs), worst after the third orbit
 0.86 / 0.92 / 0.97 deg, joint-spectral-radius bound 0.75 over a day at the vertices
 (docs/designs.md, "Minimax tuning of a time table"). A table holds only for its field, epoch
-and span; in the package's dipole field use ``load_design("goce")``."""
+and span; ``load_design("goce")`` (one field-phase gain for both fields) flies in either."""
 
 
 def shipped_designs() -> list[str]:
@@ -81,9 +84,10 @@ def load_design(name_or_path: str | Path | Design, *, field: str | None = None) 
         :meth:`Design.save <robustmag.design.common.Design.save>`. A :class:`Design` is returned
         unchanged.
     field : str, optional
-        With a mission name: the recommended design for that field model
-        (:data:`RECOMMENDED_IN_FIELD`, e.g. ``load_design("goce", field="igrf")``); ``None`` or
-        ``"dipole"``: the package's periodic dipole (:data:`RECOMMENDED`).
+        With a mission name: the design recommended for that field model alone
+        (:data:`RECOMMENDED_IN_FIELD`, e.g. ``load_design("goce", field="igrf")``, a time table
+        along IGRF-14); ``None`` or ``"dipole"``: the mission's recommended design
+        (:data:`RECOMMENDED`; GOCE's is designed for the dipole and IGRF-14 both).
 
     Raises
     ------

@@ -3,8 +3,8 @@
 Every design, certificate and result of the package so far uses the periodic dipole model
 (2.14) of the thesis (Introzzi 2010, see docs/references.md); docs/field.md describes the real
 field. For the GOCE designs -- the thesis's averaged LQR (q1 = 13), the mission's shipped periodic
-designs (``designs_for``: the tuned constant gain ``goce-tuned``, the pure periodic LMI, the design
-recommended in the dipole ``goce-minimax`` and the one tuned for both fields
+designs (``designs_for``: the tuned constant gain ``goce-tuned``, the pure periodic LMI, the one
+tuned in the dipole alone ``goce-minimax`` and the recommended one, tuned for both fields,
 ``goce-joint-minimax``), the periodic LQR (dipole input; and torque input scheduled on the
 measured field phase), the robust periodic LMI and the LQR solved along IGRF-14 itself (a time
 table of gains, :data:`FIELD_LQR`) -- and the design recommended in IGRF-14 (``load_design("goce",
@@ -68,8 +68,8 @@ FIELD_LQR = {"gain_input": "torque", "phases": 48, "axis_weights": (30.0, 1.0, 1
 #: Study name of the shipped design recommended in IGRF-14 (``load_design(name, field="igrf")``,
 #: for the missions that have one).
 RECOMMENDED_IGRF_NAME = "recommended in IGRF-14 (minimax-tuned table)"
-#: Appended to the study name of the shipped design recommended in the package's dipole.
-RECOMMENDED_DIPOLE_SUFFIX = " (recommended in the dipole)"
+#: Appended to the study name of the mission's recommended shipped design (``load_design(name)``).
+RECOMMENDED_SUFFIX = " (recommended)"
 FIELDS = ("igrf", "dipole")
 FIELD_NAMES = {"igrf": "IGRF-14", "dipole": "package dipole"}
 
@@ -145,13 +145,13 @@ def table_days(mission, design) -> float:
 
 def shipped_to_study(mission) -> dict:
     """``{name: (make, settings)}`` of the mission's shipped periodic designs
-    (:func:`~robustmag.design.files.designs_for`), named by their files; the one recommended in
-    the package's dipole (:data:`~robustmag.design.files.RECOMMENDED`) comes last and gets
-    :data:`RECOMMENDED_DIPOLE_SUFFIX`."""
+    (:func:`~robustmag.design.files.designs_for`), named by their files; the mission's
+    recommended one (:data:`~robustmag.design.files.RECOMMENDED`) comes last and gets
+    :data:`RECOMMENDED_SUFFIX`."""
     rec = RECOMMENDED.get(mission.name)
     out = {}
     for name in sorted(designs_for(mission.name), key=lambda n: (n == rec, n)):  # recommended last
-        label = name + (RECOMMENDED_DIPOLE_SUFFIX if name == rec else "")
+        label = name + (RECOMMENDED_SUFFIX if name == rec else "")
         out[label] = ((lambda n=name: load_design(n)), {"call": f"load_design({name!r})"})
     return out
 

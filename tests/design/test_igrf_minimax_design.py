@@ -36,7 +36,7 @@ def test_file_says_what_it_is(design):
     last = design.info["runs"][-1]
     assert last["orbit_map_limit"] is not None
     assert last["internal_jsr"]["after"]["worst_upper"] < 1
-    # the dipole-field recommendation is unchanged, and a time table is not one of the
+    # the mission's recommendation is a periodic design, and a time table is not one of the
     # mission's periodic designs
     assert rm.load_design("goce").schedule != "time"
     from robustmag.design.files import designs_for
@@ -73,4 +73,4 @@ def test_field_recommendation_errors():
         rm.load_design("goce", field="tilted-dipole")
     with pytest.raises(InputError, match="field"):
         rm.load_design("goce-tuned", field="igrf")
-    assert rm.load_design("goce", field="dipole").info["shipped_as"] == "goce-minimax"
+    assert rm.load_design("goce", field="dipole").info["shipped_as"] == "goce-joint-minimax"

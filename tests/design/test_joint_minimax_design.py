@@ -1,13 +1,19 @@
 """The shipped GOCE design tuned for both fields (goce-joint-minimax: one field-phase gain tuned
-minimax in the package's dipole and along IGRF-14): what its file records is what the package
-computes now, on a reduced set (its generator, studies/joint_minimax_design.py, ran the 1596-run
-Monte Carlo in each field, the JSR at 32 vertices and the transient from 192 start phases)."""
+minimax in the package's dipole and along IGRF-14), the recommended GOCE design: what its file
+records is what the package computes now, on a reduced set (its generator,
+studies/joint_minimax_design.py, ran the 1596-run Monte Carlo in each field, the JSR at 32
+vertices and the transient from 192 start phases), and it meets the goals of both fields: in the
+dipole worst steady angle <= 0.8 deg over the box on every axis, nominal roll and yaw <= 0.1 deg,
+dipoles <= 50 A m^2 steady and from x0 at start phases it was not tuned on, certified rho <= 0.5
+(continuous and sampled at 1 s); in IGRF-14 no tumble and <= 1 deg after the third orbit in the
+nonlinear box runs, and a joint-spectral-radius bound < 1 over a day."""
 
 import numpy as np
 import pytest
 
 import robustmag as rm
 from robustmag.model.field import field_for
+from robustmag.simulation.linear import simulate_linear
 
 
 @pytest.fixture(scope="module")
@@ -32,7 +38,7 @@ def test_file_says_what_it_is(design):
     assert design.K.shape == (48, 3, 6) and design.integral == ()
     along = design.parameters["along"]
     assert along["field"] == "igrf" and along["orbit_map_limit"] == 0.9
-    assert len(design.info["runs"]) == 5 and "run_1" in design.info      # runs 2-6 and run 1
+    assert len(design.info["runs"]) == 6 and "run_1" in design.info      # runs 2-7 and run 1
     assert design.info["certified"] is True
     c = design.info["checks"]
     # no tumble in either field's 1596 nonlinear box runs, a JSR bound < 1 over IGRF-14's day
@@ -40,9 +46,18 @@ def test_file_says_what_it_is(design):
         assert c[f"monte_carlo_{f}"]["n_runs"] == 1596 and c[f"monte_carlo_{f}"]["tumbled"] == 0
     assert c["joint_spectral_radius_igrf"]["verdict"] == "stable"
     assert c["joint_spectral_radius_igrf"]["lower"] <= c["joint_spectral_radius_igrf"]["upper"] < 1
-    # it is not the recommended design: its worst yaw after orbit 3 in IGRF-14 (1.010 deg)
-    # misses the goal
-    assert rm.load_design("goce").info["shipped_as"] != "goce-joint-minimax"
+    # the recorded IGRF-14 Monte Carlo (500 box samples it was not tuned on, the nonlinear
+    # plant, saturation) within the goal after the third orbit
+    assert max(c["monte_carlo_igrf"]["worst_after_orbit_3_deg"]) <= 1.0
+    # the recorded transient from x0 at 192 start phases over the box within the dipole budget
+    assert c["transient_from_x0"]["start_phases"] == 192
+    assert c["transient_from_x0"]["peak_dipole_Am2"] <= 50
+
+
+def test_it_is_the_recommended_design(design):
+    d = rm.load_design("goce")
+    assert d.info["shipped_as"] == "goce-joint-minimax"
+    np.testing.assert_array_equal(d.K, design.K)
 
 
 def test_steady_state_and_certificate_are_what_the_file_records(goce, design, inertias):
@@ -50,6 +65,8 @@ def test_steady_state_and_certificate_are_what_the_file_records(goce, design, in
     assert np.all(ss.stable)
     rec = design.info["checks"]["steady_state"]
     worst = np.max(ss.amplitude_deg, axis=0)
+    assert np.all(worst <= 0.8) and np.max(ss.peak_dipole_Am2) <= 50        # the goals
+    assert ss.amplitude_deg[0][0] <= 0.1 and ss.amplitude_deg[0][2] <= 0.1
     np.testing.assert_allclose(worst, rec["worst_amplitude_deg"], rtol=1e-6)
     np.testing.assert_allclose(ss.amplitude_deg[0], rec["nominal_amplitude_deg"], rtol=1e-6)
     assert np.max(ss.peak_dipole_Am2) == pytest.approx(rec["peak_dipole_Am2"], rel=1e-6)
@@ -61,12 +78,36 @@ def test_steady_state_and_certificate_are_what_the_file_records(goce, design, in
         design.info["checks"]["certificates"]["continuous"]["worst_rho"], rel=1e-6)
 
 
+@pytest.mark.slow
+def test_sampled_data_certificate_is_what_the_file_records(goce, design):
+    c = rm.certify(goce, design, samples=500, seed=0, search=True, sample_time_s=1.0)
+    assert c.verdict == "stable" and c.worst_rho <= 0.5
+    assert c.worst_rho == pytest.approx(
+        design.info["checks"]["certificates"]["sampled 1 s"]["worst_rho"], rel=1e-6)
+
+
+def test_transient_from_x0_at_start_phases_it_was_not_tuned_or_checked_on(goce, design,
+                                                                          inertias):
+    # tuned from 96 start phases (k T / 96) over two orbits, checked from 192 (k T / 192); here
+    # RK4 from starts an eighth into every other gain phase, nominal, and over the box next to
+    # the recorded worst start phase
+    T = goce.orbit.period_s
+    for k in range(0, 48, 2):
+        sim = simulate_linear(goce, design, orbits=3, t0_s=(k + 0.125) * T / 48)
+        assert np.max(sim.peak_dipole_Am2) <= 50, k
+    k = design.info["checks"]["transient_from_x0"]["worst_start_phase"]
+    for t0 in ((k - 0.5) * T / 192, (k + 0.5) * T / 192):
+        sim = simulate_linear(goce, design, orbits=3, t0_s=t0, inertia=inertias)
+        assert np.max(sim.peak_dipole_Am2) <= 50, t0
+
+
 def test_igrf_runs_at_the_vertices_stay_within_the_recorded_worst(goce, design, inertias, igrf,
                                                                   igrf_vertex_runs):
     # nominal + 32 vertices at the Monte Carlo's three epochs, 16 orbits, saturation: part of
     # the generator's runs, so within its worst; the tuning's linear model along IGRF-14 agrees
     mc = design.info["checks"]["monte_carlo_igrf"]
     worst, nominal = igrf_vertex_runs(goce, design, inertias, igrf)
+    assert np.all(worst <= 1.0) and worst.max() > 0.5          # the goal, a real response
     assert np.all(worst <= np.asarray(mc["worst_after_orbit_3_deg"]) + 1e-9)
     np.testing.assert_allclose(nominal, mc["nominal_after_orbit_3_deg"], rtol=1e-9)
     al = design.info["along"]             # the last run was tuned along IGRF-14 at all of them

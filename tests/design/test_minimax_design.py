@@ -1,7 +1,8 @@
 """The shipped minimax-tuned GOCE design: what its file records is what the package computes now,
 and it meets the dipole-field goals over the box (worst steady angle <= 0.8 deg on every axis,
 nominal roll and yaw <= 0.1 deg, dipoles <= 50 A m^2 steady and from x0 at start phases it was
-not tuned on, certified rho <= 0.5). It is the recommended GOCE design, rm.load_design("goce")."""
+not tuned on, certified rho <= 0.5). In IGRF-14 it tumbles: the recommended GOCE design,
+rm.load_design("goce"), is goce-joint-minimax (tests/design/test_joint_minimax_design.py)."""
 
 import numpy as np
 import pytest
@@ -19,10 +20,6 @@ def design():
 def inertias(goce):
     box = goce.spacecraft.inertia_box
     return np.concatenate([goce.spacecraft.inertia_kgm2[None], box.vertices()])
-
-
-def test_it_is_the_recommended_design(design):
-    np.testing.assert_array_equal(rm.load_design("goce").K, design.K)
 
 
 def test_file_says_what_it_is(design):
