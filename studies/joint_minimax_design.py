@@ -14,9 +14,11 @@ on what it was not tuned on and records the checks in the file: the certificates
 and sampled at the mission's Ts, 500 samples + search), the package's steady state over the
 box, the transient from x0 at 192 start phases over the box (RK4), the nonlinear Monte Carlo
 in the dipole and in IGRF-14 (500 random inertias + 32 vertices + nominal, 3 epochs, 16
-orbits, saturation) and the joint spectral radius over a day of IGRF-14 orbits at the
-vertices. Needs jax (``pip install "robustmag[minimax]"``). Results: docs/designs.md
-("Minimax tuning for both fields").
+orbits, saturation), the nonlinear runs in IGRF-14 from 47 start times it was not tuned on
+(nominal + 32 vertices; ``start_times_s``) and the joint spectral radius over a day of IGRF-14
+orbits at the vertices (``--recheck FILE`` redoes only these). Needs jax
+(``pip install "robustmag[minimax]"``). Results: docs/designs.md ("Minimax tuning for both
+fields").
 
     python studies/joint_minimax_design.py [-o robustmag/designs/goce-joint-minimax.json]
         [--resume FILE [--until N] [--no-checks] | --recheck FILE]
@@ -94,11 +96,51 @@ RUNS = (
          stages=((128, 40),)),
 )
 TRANSIENT_STARTS = 192
+START_COUNT = 24                        # start times of the check in IGRF-14 (start_times_s)
+
+
+def start_times_s(T):
+    """The start times [s from the epoch] of the start-time check: every whole hour of a day
+    (0-23 h; the orbit phase then tied to the hour) and ``START_COUNT`` more, t_k = 3600 k + T
+    frac(0.618... k), spread over a day (0-25 h) and, by the golden ratio, over the orbit phase
+    (the tuning's and the Monte Carlo's epochs are fixed fractions of a day)."""
+    k = np.arange(START_COUNT)
+    golden = 3600.0 * k + T * np.mod(k * (np.sqrt(5.0) - 1.0) / 2.0, 1.0)
+    return np.unique(np.concatenate([3600.0 * np.arange(24), golden]))
+
+
+def _start_times(m, d, igrf):
+    """The nonlinear runs in IGRF-14 from the start times of :func:`start_times_s`, nominal +
+    32 vertices, ``ORBITS`` orbits from x0: start times the tuning did not use. Per start:
+    tumbles and the worst |angle| after orbit 3 over the vertices."""
+    t1 = time.perf_counter()
+    T = m.orbit.period_s
+    starts = start_times_s(T)
+    mc = rm.monte_carlo(m, d, samples=0, orbits=ORBITS, seed=SEED, model="nonlinear",
+                        epochs=starts, field=igrf)
+    s = amplitude_stats(mc)
+    amp = np.asarray(mc.orbit_amplitude_deg, dtype=float)
+    late = np.max(np.where(np.isfinite(amp), amp, np.inf)[:, 3:], axis=1)   # (runs, 3)
+    box, ep = np.asarray(mc.box_mask), np.asarray(mc.epochs_s)
+    tumbled = np.asarray(mc.metrics["tumbled"], dtype=bool)
+    per_start = [{"t0_s": float(e), "hour": float(e / 3600.0), "orbit_phase": float(e / T % 1.0),
+                  "tumbled": int(np.sum(tumbled[box & (ep == e)])),
+                  "worst_after_orbit_3_deg": np.max(late[box & (ep == e)], axis=0).tolist()}
+                 for e in starts]
+    return {"starts": f"whole hours 0-23 h and {START_COUNT} t_k = 3600 k + T frac(0.618 k) s "
+            f"({len(starts)} in all)", "inertias":
+            "nominal + 32 vertices", "orbits": ORBITS, "model": "nonlinear",
+            "n_runs": s["n_runs"], "tumbled": s["n_tumbled"],
+            "worst_after_orbit_3_deg": np.asarray(s["worst_deg"]).tolist(),
+            "starts_over_1_deg": [p["t0_s"] for p in per_start
+                                  if max(p["worst_after_orbit_3_deg"]) > 1.0],
+            "per_start": per_start, "seconds": time.perf_counter() - t1}
 
 
 def _checks(m, d):
     """What the design was not tuned on: certificates, steady state, transients, Monte Carlo in
-    both fields, the joint spectral radius in IGRF-14."""
+    both fields, runs in IGRF-14 from every hour of a day, the joint spectral radius in
+    IGRF-14."""
     igrf = field_for(m, "igrf")
     box = m.spacecraft.inertia_box
     Js = np.concatenate([m.spacecraft.inertia_kgm2[None], box.vertices()])
@@ -138,6 +180,8 @@ def _checks(m, d):
             "peak_dipole_Am2": float(np.max(mc.metrics["peak_dipole_Am2"])),
             "seconds": time.perf_counter() - t1}
         print(json.dumps({name: out[f"monte_carlo_{name}"]}), flush=True)
+    out["start_times_igrf"] = _start_times(m, d, igrf)
+    print(json.dumps({"start_times_igrf": out["start_times_igrf"]}), flush=True)
     t1 = time.perf_counter()
     j = rm.joint_spectral_radius(m, d, days=1.0, field=igrf)
     out["joint_spectral_radius_igrf"] = {
@@ -204,9 +248,12 @@ def main(argv=None):
         print(json.dumps(checks), flush=True)
         certified = all(v["verdict"] == "stable" for v in checks["certificates"].values())
     extra = {} if run_1 is None else {"run_1": run_1}
+    if args.recheck:            # the tuning's total stays; the checks' own time is theirs
+        extra["rechecked"] = {"seconds": time.perf_counter() - t0}
+    else:
+        extra["seconds_total"] = time.perf_counter() - t0
     d = replace(d, info={**d.info, **extra, "start": start, "runs": runs, "checks": checks,
                          "certified": certified,
-                         "seconds_total": time.perf_counter() - t0,
                          "generator": "studies/joint_minimax_design.py"})
     out = os.path.abspath(args.output)
     d.save(out)                                   # atomic (temporary file, then rename)

@@ -123,3 +123,22 @@ def test_joint_spectral_radius_at_the_recorded_worst_vertex(goce, design, igrf):
     # the bisection of the Lyapunov bound ends within its tolerance of an SDP feasibility edge
     # that the solver places a little differently for one vertex than for 32 (run 6: 7e-4)
     assert j.worst_lower <= j.worst_upper <= jsr["upper"] * (1 + 1.5e-3)
+
+
+def test_start_time_check_is_what_the_file_records(goce, design, igrf):
+    # the nonlinear runs in IGRF-14 from start times the tuning did not use: at the recorded
+    # worst start where none tumbled, nominal + 32 vertices, the recorded worst; the record says
+    # where the design does not hold (it is not robust to the start time)
+    from robustmag.simulation.nonlinear import simulate_nonlinear
+    st = design.info["checks"]["start_times_igrf"]
+    assert st["n_runs"] == 32 * len(st["per_start"]) and len(st["per_start"]) == 47
+    ok = [p for p in st["per_start"] if p["tumbled"] == 0]
+    p = max(ok, key=lambda p: max(p["worst_after_orbit_3_deg"]))
+    box = goce.spacecraft.inertia_box
+    J = np.concatenate([goce.spacecraft.inertia_kgm2[None], box.vertices()])
+    r = simulate_nonlinear(goce, design, orbits=16, inertia=J, field=igrf, t0_s=p["t0_s"])
+    assert not np.any(r.tumbled)
+    late = r.orbit_amplitude_deg[1:, 3:].max(axis=1).max(axis=0)
+    np.testing.assert_allclose(late, p["worst_after_orbit_3_deg"], rtol=1e-9)
+    assert max(late) > 1.0                                  # what the docs say: over 1 deg
+    assert st["tumbled"] == sum(q["tumbled"] for q in st["per_start"])
