@@ -28,9 +28,10 @@ x0 (192 start phases), certified worst rho 0.345 (continuous and sampled at 1 s)
 tumble in the nonlinear Monte Carlo over the box (1596 runs), worst after the third orbit
 0.94/0.93/0.99 deg, joint-spectral-radius bound 0.916 over a day -- from the start epochs it was
 tuned on: from 17 of 47 other start times it exceeds 1 deg after the third orbit (worst 4.4 deg)
-and from one (14 h) a vertex tumbles (docs/designs.md, "Recorded designs"). In the dipole alone ``goce-minimax`` is closer to the floor (0.60 deg) but tumbles in
-IGRF-14; ``goce-periodic-lmi`` (a pure LMI synthesis) has the larger stability margin (rho 0.047,
-proven over the whole box at Ts = 1 s) at 3.25 deg."""
+and from one (14 h) a vertex tumbles (docs/designs.md, "Recorded designs"). In the dipole alone
+``goce-minimax`` is closer to the floor (0.60 deg) but tumbles in IGRF-14; ``goce-periodic-lmi``
+(a pure LMI synthesis) has the larger stability margin (rho 0.047, proven over the whole box at
+Ts = 1 s) at 3.25 deg."""
 
 
 RECOMMENDED_IN_FIELD = {("goce", "igrf"): "goce-igrf-minimax"}

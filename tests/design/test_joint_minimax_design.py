@@ -6,7 +6,8 @@ vertices and the transient from 192 start phases), and it meets the goals of bot
 dipole worst steady angle <= 0.8 deg over the box on every axis, nominal roll and yaw <= 0.1 deg,
 dipoles <= 50 A m^2 steady and from x0 at start phases it was not tuned on, certified rho <= 0.5
 (continuous and sampled at 1 s); in IGRF-14 no tumble and <= 1 deg after the third orbit in the
-nonlinear box runs, and a joint-spectral-radius bound < 1 over a day."""
+nonlinear box runs from the Monte Carlo's three epochs (which its tuning used: from other start
+times it does not hold, as its file records), and a joint-spectral-radius bound < 1 over a day."""
 
 import numpy as np
 import pytest
