@@ -4,8 +4,9 @@ Prints one JSON object: for each design, the verdict, the proven volume fraction
 sub-boxes (proven / checked / left open), the time per checked sub-box, the weight chosen for
 the Lyapunov sequence and the time of the re-check of the saved artefact
 (``rm.check_proof``). Default: the 48-phase periodic LMI design (``goce-periodic-lmi``, the
-design that is proven over the whole box). Other designs: ``goce-tuned`` (constant torque gain)
-and ``periodic-lqr`` (``rm.design_periodic_lqr``).
+first design proven over the whole box). Other designs: ``goce-joint-minimax`` (the
+recommended one, proven too), ``goce-minimax`` and ``goce-tuned`` (open), and ``periodic-lqr``
+(``rm.design_periodic_lqr``).
 
     python benchmarks/proof.py [--design goce-periodic-lmi] [--time-limit 1200] [--max-subboxes 2000]
 """
@@ -24,7 +25,8 @@ import robustmag as rm
 from robustmag.serialize import jsonable
 from robustmag.workflows.prove import check_proof, prove
 
-DESIGNS = ("goce-periodic-lmi", "goce-tuned", "periodic-lqr")
+DESIGNS = ("goce-periodic-lmi", "goce-joint-minimax", "goce-minimax", "goce-tuned",
+           "periodic-lqr")
 
 
 def design_of(name, mission):

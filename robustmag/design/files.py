@@ -24,7 +24,8 @@ measured field phase, torque input) with every gain entry tuned minimax over the
 the package's dipole *and* along IGRF-14's prediction at the nominal inertia and the 32 vertices:
 worst steady roll/pitch/yaw 0.788/0.734/0.796 deg over the box (the floor for any controller is
 0.525 deg), nominal roll/yaw 0.099/0.099 deg, dipoles <= 21 A m^2 steady and <= 50 A m^2 from
-x0 (192 start phases), certified worst rho 0.345 (continuous and sampled at 1 s); in IGRF-14 no
+x0 (192 start phases), certified worst rho 0.345 (continuous and sampled at 1 s; the sampled
+loop proven stable over the whole box, ``rm.prove``); in IGRF-14 no
 tumble in the nonlinear Monte Carlo over the box (1596 runs), worst after the third orbit
 0.94/0.93/0.99 deg, joint-spectral-radius bound 0.916 over a day -- from the start epochs it was
 tuned on: from 17 of 47 other start times it exceeds 1 deg after the third orbit (worst 4.4 deg)

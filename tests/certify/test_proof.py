@@ -341,6 +341,18 @@ def test_proves_the_periodic_lmi_design_over_the_whole_box(goce, tmp_path):
 
 
 @pytest.mark.slow
+def test_proves_the_recommended_design_over_the_whole_box(goce, tmp_path):
+    # the recommended GOCE design (a high-gain field-phase torque gain, sampled rho 0.345): 41
+    # sub-boxes proven of 81 checked, 66 s on 2 cores (benchmarks/proof.py)
+    d = rm.load_design("goce")
+    p = prove(goce, d, max_subboxes=200, time_limit_s=1200)
+    assert p.verdict == "proven" and p.proven_fraction == 1.0
+    p.save(tmp_path / "rec.json")
+    assert check_proof(tmp_path / "rec.json") == "proven"
+    assert check_proof(tmp_path / "rec.json", design=rm.load_design("goce-minimax")) != "proven"
+
+
+@pytest.mark.slow
 def test_identity_weight_proof_without_sdp(goce):
     # a Lyapunov sequence the SDP never produced (identity weight) proves the same design
     p = prove(goce, rm.load_design("goce-periodic-lmi"), sdp=False, max_subboxes=120,
