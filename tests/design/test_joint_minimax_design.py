@@ -15,6 +15,7 @@ import pytest
 import robustmag as rm
 from robustmag.model.field import field_for
 from robustmag.simulation.linear import simulate_linear
+from robustmag.simulation.nonlinear import simulate_nonlinear
 
 
 @pytest.fixture(scope="module")
@@ -130,7 +131,6 @@ def test_start_time_check_is_what_the_file_records(goce, design, igrf):
     # the nonlinear runs in IGRF-14 from start times the tuning did not use: at the recorded
     # worst start where none tumbled, nominal + 32 vertices, the recorded worst; the record says
     # where the design does not hold (it is not robust to the start time)
-    from robustmag.simulation.nonlinear import simulate_nonlinear
     st = design.info["checks"]["start_times_igrf"]
     assert st["n_runs"] == 32 * len(st["per_start"]) and len(st["per_start"]) == 47
     ok = [p for p in st["per_start"] if p["tumbled"] == 0]
