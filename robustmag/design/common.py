@@ -64,6 +64,14 @@ class Design:
         Integrated angles fed back (integral action): the gain then acts on
         ``[x; z]``, ``z_i = int angle_i dt``, and has ``6 + len(integral)`` columns (the extra
         ones in this order). Empty: a static state feedback.
+    cross_track_gains : ndarray (N, 3, nx) or None
+        Corrections ``L_k`` of the phase gains by the field's cross-track offset: the gain of
+        phase ``k`` at time t is ``K_k + sigma(t) L_k``, ``sigma`` the orbit-averaged cross-track
+        field ratio minus that of the dipole of inclination ``cross_track_xi_deg``
+        (:func:`~robustmag.model.field.cross_track_offset`; 0 in that dipole, so that every
+        result there is the phase gains' own). None: no correction.
+    cross_track_xi_deg : float or None
+        The reference inclination [deg] of ``sigma`` (with ``cross_track_gains``).
     """
 
     K: np.ndarray
@@ -79,10 +87,12 @@ class Design:
     schedule: str = "orbit"
     integral: tuple = ()
     slots_per_orbit: int | None = None
+    cross_track_gains: np.ndarray | None = None
+    cross_track_xi_deg: float | None = None
 
     def __post_init__(self):
-        from ..model.loop import (GAIN_INPUTS, GAIN_SCHEDULES, check_gains, check_integral,
-                                  check_slots)
+        from ..model.loop import (GAIN_INPUTS, GAIN_SCHEDULES, check_cross_track, check_gains,
+                                  check_integral, check_slots)
         integral = check_integral(self.integral)
         object.__setattr__(self, "integral", integral)
         K = check_gains(self.K, "K", 6 + len(integral))
@@ -113,6 +123,10 @@ class Design:
             object.__setattr__(self, "gamma_bar", np.array(self.gamma_bar, dtype=float))
         if self.inertia_kgm2 is not None:
             object.__setattr__(self, "inertia_kgm2", np.array(self.inertia_kgm2, dtype=float))
+        L, xi0 = check_cross_track(self.cross_track_gains, self.cross_track_xi_deg,
+                                   self.gains.shape, self.schedule)
+        object.__setattr__(self, "cross_track_gains", L)
+        object.__setattr__(self, "cross_track_xi_deg", xi0)
 
     @property
     def gains(self) -> np.ndarray:
@@ -174,7 +188,8 @@ class Design:
         if self.schedule == "time":
             p = f", time table {self.time_span_orbits:g} orbits x {self.phases} slots"
         i = ", integral " + "/".join(self.integral) if self.integral else ""
-        return f"{self.kind} (q1={q1:g}{v}{p}{f}{g}{i})"
+        c = ", cross-track" if self.cross_track_gains is not None else ""
+        return f"{self.kind} (q1={q1:g}{v}{p}{f}{c}{g}{i})"
 
     def to_dict(self) -> dict:
         """JSON-serialisable form (read back by :meth:`from_dict`)."""
@@ -184,7 +199,10 @@ class Design:
                 "gamma_bar_variant": self.gamma_bar_variant, "inertia_kgm2": arr(self.inertia_kgm2),
                 "parameters": _jsonable(self.parameters), "info": _jsonable(self.info),
                 "mission": self.mission, "gain_input": self.gain_input, "schedule": self.schedule,
-                "integral": list(self.integral), "slots_per_orbit": self.slots_per_orbit}
+                "integral": list(self.integral), "slots_per_orbit": self.slots_per_orbit,
+                **({} if self.cross_track_gains is None else {
+                    "cross_track_gains": arr(self.cross_track_gains),
+                    "cross_track_xi_deg": self.cross_track_xi_deg})}
 
     @classmethod
     def from_dict(cls, data: dict) -> "Design":
@@ -194,7 +212,7 @@ class Design:
                              "design")
         keys = {"kind", "K", "q", "gamma_bar", "gamma_bar_variant", "inertia_kgm2", "parameters",
                 "info", "mission", "gain_input", "schedule", "integral", "slots_per_orbit",
-                "provenance"}
+                "cross_track_gains", "cross_track_xi_deg", "provenance"}
         unknown = set(data) - keys
         if unknown:
             raise InputError(f"design: unknown field(s) {sorted(unknown)}", "design")

@@ -23,8 +23,13 @@ from ..errors import InputError
 from ..mission import FIELD_MODELS
 
 __all__ = ["DipoleField", "DipoleFit", "IGRFField", "TabulatedField", "TiltedDipoleField",
-           "field_along_orbit", "field_for", "field_orbit", "field_phase", "fit_dipole_parameters",
-           "mission_field"]
+           "cross_track_offset", "field_along_orbit", "field_for", "field_orbit", "field_phase",
+           "fit_dipole_parameters", "mission_field"]
+
+#: Quadrature steps per orbit of :func:`cross_track_offset` (trapezoid rule).
+CROSS_TRACK_STEPS = 576
+#: The offset is clipped to +-this (a field far from any dipole cannot blow up the gain).
+CROSS_TRACK_CLIP = 0.4
 
 
 def field_phase(b) -> np.ndarray:
@@ -42,6 +47,61 @@ def field_phase(b) -> np.ndarray:
     """
     b = np.asarray(b, dtype=float)
     return np.mod(np.arctan2(0.5 * b[..., 2], b[..., 0]), 2.0 * np.pi)
+
+
+def cross_track_offset(field, t, xi0_deg: float) -> np.ndarray:
+    """The field's cross-track offset ``sigma(t)`` at times ``t`` [s]: the orbit-averaged
+    cross-track ratio minus that of a dipole of inclination ``xi0_deg``.
+
+    ``sigma(t) = int_{t-T}^{t} -b_y ds / int_{t-T}^{t} sqrt(b_x^2 + b_z^2 / 4) ds - cot(xi0)``,
+    clipped to ``+-CROSS_TRACK_CLIP``: over the last orbit ``T``, the field's component along
+    ``-y`` (the orbit normal) against its in-plane amplitude. In the dipole field of inclination
+    ``xi`` (:class:`DipoleField`: ``-b_y = s cos xi``, ``sqrt(b_x^2 + b_z^2/4) = s sin xi``) it
+    is ``cot xi - cot xi0`` at every time (computed in closed form); along a real field it
+    measures the effective inclination of the orbits just flown, a slowly varying signal
+    (trapezoid rule on a grid of ``T / CROSS_TRACK_STEPS`` from the field's epoch, the end
+    points interpolated). A gain corrected by it (``Design.cross_track_gains``) is the phase
+    gain in the mission's dipole, where ``sigma = 0``.
+
+    Parameters
+    ----------
+    field : field model
+        ``period_s`` and ``__call__(t) -> (..., 3)`` [T] in orbit axes.
+    t : float or array_like
+        Times [s] of the field's clock.
+    xi0_deg : float
+        The reference inclination [deg], in (0, 180).
+    """
+    t = np.asarray(t, dtype=float)
+    c0 = 1.0 / math.tan(math.radians(xi0_deg))
+    if isinstance(field, DipoleField):
+        s = 1.0 / math.tan(math.radians(field.xi_deg)) - c0
+        return np.full(t.shape, float(np.clip(s, -CROSS_TRACK_CLIP, CROSS_TRACK_CLIP)))
+    if t.size == 0:
+        return np.zeros(t.shape)
+    T = float(field.period_s)
+    h = T / CROSS_TRACK_STEPS
+    k0 = math.floor((float(np.min(t)) - T) / h) - 1
+    k1 = math.ceil(float(np.max(t)) / h) + 1
+    g = np.arange(k0, k1 + 1) * h
+    b = np.asarray(field(g), dtype=float).reshape(g.size, 3)
+    num, den = -b[:, 1], np.sqrt(b[:, 0] ** 2 + 0.25 * b[:, 2] ** 2)
+    cn = np.concatenate([[0.0], np.cumsum(0.5 * h * (num[1:] + num[:-1]))])
+    cd = np.concatenate([[0.0], np.cumsum(0.5 * h * (den[1:] + den[:-1]))])
+    # the integrands are linear between grid points in the trapezoid rule: cumulative sums are
+    # interpolated exactly (quadratically) at the end points
+    a = _cumulative_at(t, g, num, cn) - _cumulative_at(t - T, g, num, cn)
+    d = _cumulative_at(t, g, den, cd) - _cumulative_at(t - T, g, den, cd)
+    return np.clip(a / d - c0, -CROSS_TRACK_CLIP, CROSS_TRACK_CLIP)
+
+
+def _cumulative_at(t, g, f, cf):
+    """Integral from ``g[0]`` to ``t`` of the piecewise linear interpolant of ``f`` on ``g``."""
+    h = g[1] - g[0]
+    i = np.clip(np.floor((t - g[0]) / h).astype(int), 0, g.size - 2)
+    u = t - g[i]
+    slope = (f[i + 1] - f[i]) / h
+    return cf[i] + f[i] * u + 0.5 * slope * u * u
 
 
 def field_orbit(t, rate_rad_s: float, strength_T: float, xi_deg: float, eta_deg: float = 0.0) -> np.ndarray:

@@ -8,7 +8,8 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["ANGLE_NAMES", "GAIN_INPUTS", "GAIN_SCHEDULES", "check_gains", "check_integral",
+__all__ = ["ANGLE_NAMES", "GAIN_INPUTS", "GAIN_SCHEDULES", "check_cross_track", "check_gains",
+           "check_integral",
            "check_slots", "residual_dipole"]
 
 GAIN_INPUTS = ("torque", "dipole")
@@ -100,3 +101,30 @@ def residual_dipole(mission, value) -> np.ndarray:
         raise InputError(f"residual_dipole_Am2: expected None (the mission's), a number or 3 "
                          f"finite numbers [A m^2], got {value!r}", "residual_dipole_Am2")
     return arr
+
+
+def check_cross_track(gains, xi0_deg, shape, schedule):
+    """``(L (N, 3, nx) or None, xi0 or None)``: cross-track gain corrections of the phase gains
+    of shape ``shape`` and their reference inclination [deg] (both or neither)."""
+    if gains is None:
+        if xi0_deg is not None:
+            raise InputError(f"cross_track_xi_deg: given ({xi0_deg!r}) without cross_track_gains",
+                             "cross_track_xi_deg")
+        return None, None
+    if schedule == "time":
+        raise InputError("cross_track_gains: a time-scheduled table is made along one field "
+                         "already; cross-track corrections are for periodic phase gains",
+                         "cross_track_gains")
+    L = check_gains(gains, "cross_track_gains", shape[-1])
+    if L.shape != tuple(shape):
+        raise InputError(f"cross_track_gains: expected one correction per phase gain, shape "
+                         f"{tuple(shape)}, got {L.shape}", "cross_track_gains")
+    try:
+        xi0 = float(xi0_deg)
+    except (TypeError, ValueError):
+        xi0 = float("nan")
+    if not 0.0 < xi0 < 180.0:
+        raise InputError(f"cross_track_xi_deg: expected the reference inclination in (0, 180) "
+                         f"deg, got {xi0_deg!r}", "cross_track_xi_deg")
+    L.setflags(write=False)
+    return L, xi0

@@ -52,13 +52,14 @@ from ..errors import InputError
 from ..periodic import floquet
 from .allocation import dipole_command, weighted_projection
 from .dynamics import linear_matrices
-from .field import DipoleField, field_phase
-from .gains import (ANGLE_NAMES, GAIN_INPUTS, GAIN_SCHEDULES, check_gains, check_integral,
-                    check_slots, residual_dipole)
+from .field import DipoleField, cross_track_offset, field_phase
+from .gains import (ANGLE_NAMES, GAIN_INPUTS, GAIN_SCHEDULES, check_cross_track, check_gains,
+                    check_integral, check_slots, residual_dipole)
 from .loop_sampled import SampledDataMixin, sample_count, skew
 
 __all__ = ["ANGLE_NAMES", "DEFAULT_METHOD", "DEFAULT_RTOL", "GAIN_INPUTS", "GAIN_SCHEDULES",
-           "PeriodicLoop", "check_gains", "check_integral", "gain_of", "residual_dipole",
+           "PeriodicLoop", "check_cross_track", "check_gains", "check_integral", "gain_of",
+           "residual_dipole",
            "check_slots", "sample_count", "skew"]
 
 _MAX_FAST_STEPS = 8192          # segments per orbit beyond which a fast loop gets one fixed evaluation          # memory of the exact sampled-data maps per chunk of inertias
@@ -181,6 +182,9 @@ class PeriodicLoop(SampledDataMixin):
         self.gains.setflags(write=False)
         self.slots_per_orbit = check_slots(self.schedule, K.shape[0], getattr(
             design, "slots_per_orbit", None) if slots_per_orbit is None else slots_per_orbit)
+        self.cross_track_gains, self.cross_track_xi_deg = check_cross_track(
+            getattr(design, "cross_track_gains", None), getattr(design, "cross_track_xi_deg", None),
+            K.shape, self.schedule)
         self.field = DipoleField.from_mission(mission) if field is None else field
         if not (callable(self.field) and hasattr(self.field, "period_s")):
             raise InputError("field: expected a field model with period_s and __call__(t) -> (..., 3) "
@@ -315,6 +319,8 @@ class PeriodicLoop(SampledDataMixin):
         if self.time_scheduled:
             kind = (f"gain table over {self.time_span_s()[1] / self.period_s:g} orbits "
                     f"({self.slots_per_orbit} slots per orbit)")
+        if self.cross_track_gains is not None:
+            kind += f", cross-track corrections (xi0 = {self.cross_track_xi_deg:g} deg)"
         if self.integral:
             kind += ", integral of " + "/".join(self.integral)
         return (f"PeriodicLoop(mission={self.mission.name!r}, {self.label!r}, {kind}, "
@@ -329,6 +335,8 @@ class PeriodicLoop(SampledDataMixin):
                  "span_s": self.time_span_s()[1]} if self.time_scheduled else {})
         return {"design": self.label, "phases": self.phases, "gain_input": self.gain_input,
                 "schedule": self.schedule, **span, "integral": list(self.integral),
+                **({} if self.cross_track_gains is None else {
+                    "cross_track_xi_deg": self.cross_track_xi_deg}),
                 "q": self.q.tolist(), "field": fd, "inertias": self.n,
                 "residual_dipole_Am2": self.residual_dipole_Am2.tolist(),
                 "holding_torque": self.include_holding_torque}
@@ -364,9 +372,20 @@ class PeriodicLoop(SampledDataMixin):
         return np.mod(k, self.phases).astype(int)
 
     def gain(self, t, *, phase=None) -> np.ndarray:
-        """Gain ``K(t)`` (..., 3, nx) at times t (or at given phase indices)."""
+        """Gain ``K(t)`` (..., 3, nx) at times t (or at given phase indices; with cross-track
+        corrections ``K_k + sigma(t) L_k``, :meth:`cross_track`)."""
         k = self.phase_index(t) if phase is None else np.asarray(phase)
-        return self.gains[k]
+        if self.cross_track_gains is None:
+            return self.gains[k]
+        s = self.cross_track(t)
+        return self.gains[k] + s[..., None, None] * self.cross_track_gains[k]
+
+    def cross_track(self, t) -> np.ndarray:
+        """The field's cross-track offset ``sigma(t)`` read by the gain's corrections
+        (:func:`~robustmag.model.field.cross_track_offset`; zeros without corrections)."""
+        if self.cross_track_gains is None:
+            return np.zeros(np.shape(t))
+        return cross_track_offset(self.field, t, self.cross_track_xi_deg)
 
     def feedback(self, t, *, phase=None) -> np.ndarray:
         """``F(t)`` (..., 3, nx) of the control torque ``T_c = -F(t) x`` at times t."""

@@ -333,12 +333,12 @@ def _rk4_tabulated(loop, X, t0, h, n_per, n_steps, every, sat):
     cyclic = loop.periodic_loop and sat is None
     n_tab = n_per if cyclic else n_steps
     b = tabulate(loop.field, _table_times(loop, h, n_per, n_steps, t0, sat is not None))
-    phase = loop.phase_index(t0 + (np.arange(n_tab) + 0.5) * h)
+    K_steps = loop.gain(t0 + (np.arange(n_tab) + 0.5) * h)        # gain of every step
     if cyclic:
         xs = _rk4_affine(loop, X, n_per, n_steps, every,
-                         maps=lambda sl: tabulated_maps(loop, b, phase, h, sl))
+                         maps=lambda sl: tabulated_maps(loop, b, K_steps, h, sl))
     else:
-        xs = rk4_steps(loop, X, b, phase, h, n_steps, every, sat)
+        xs = rk4_steps(loop, X, b, K_steps, h, n_steps, every, sat)
     idx = np.arange(0, n_steps + 1, every)
     b_out = b[(2 * idx) % (2 * n_tab)] if cyclic else b[2 * idx]
     K_out = loop.gain(t0 + idx * h)

@@ -30,7 +30,7 @@ def feedback(loop, b, K) -> np.ndarray:
     return -skew(b) @ K
 
 
-def tabulated_maps(loop, b, phase, h: float, index=slice(None)) -> np.ndarray:
+def tabulated_maps(loop, b, K, h: float, index=slice(None)) -> np.ndarray:
     """RK4 steps as affine maps of ``z = [x; 1]``, (n, S, nx + 1, nx + 1), from a field table.
 
     Parameters
@@ -38,8 +38,8 @@ def tabulated_maps(loop, b, phase, h: float, index=slice(None)) -> np.ndarray:
     loop : PeriodicLoop
     b : ndarray (2 S + 1, 3)
         Field [T], orbit axes, on the nodes of the S steps.
-    phase : ndarray (S,) of int
-        Gain phase of every step.
+    K : ndarray (S, 3, nx)
+        Gain of every step (``loop.gain`` at its midpoint).
     h : float
         Step [s].
     index : slice
@@ -50,8 +50,7 @@ def tabulated_maps(loop, b, phase, h: float, index=slice(None)) -> np.ndarray:
     The same composition as :meth:`~robustmag.model.loop.PeriodicLoop.rk4_maps`
     (``K1 = Z(t)``, ``K2 = Z(t + h/2) (I + h/2 K1)``, ...), with the field read from the table.
     """
-    S = phase.size
-    K = loop.gains[phase]
+    S = K.shape[0]
     nodes = []
     for s in (0, 1, 2):
         bb = b[s:s + 2 * S:2]                                               # nodes 2i + s
@@ -77,7 +76,7 @@ def _stage(loop, X, F, b, K, w, sat):
     return np.einsum("bij,bj->bi", loop.A, X) + np.einsum("bij,bj->bi", loop.B, u)
 
 
-def rk4_steps(loop, X, b, phase, h: float, n_steps: int, every: int, sat=None) -> np.ndarray:
+def rk4_steps(loop, X, b, K_steps, h: float, n_steps: int, every: int, sat=None) -> np.ndarray:
     """Fixed-step RK4 on the state, the field from a table over the whole horizon.
 
     Parameters
@@ -87,8 +86,8 @@ def rk4_steps(loop, X, b, phase, h: float, n_steps: int, every: int, sat=None) -
         Initial state.
     b : ndarray (2 n_steps + 1, 3)
         Field [T] on the nodes.
-    phase : ndarray (n_steps,) of int
-        Gain phase of every step.
+    K_steps : ndarray (n_steps, 3, nx)
+        Gain of every step (``loop.gain`` at its midpoint).
     h : float
         Step [s].
     n_steps, every : int
@@ -111,7 +110,7 @@ def rk4_steps(loop, X, b, phase, h: float, n_steps: int, every: int, sat=None) -
     with np.errstate(all="ignore"):
         for lo in range(0, n_steps, block):
             hi = min(n_steps, lo + block)
-            K = loop.gains[phase[lo:hi]]
+            K = K_steps[lo:hi]
             F0, Fh, F1 = (feedback(loop, b[2 * lo + s:2 * hi + s:2], K) for s in (0, 1, 2))
             for i in range(lo, hi):
                 j, n0 = i - lo, 2 * i

@@ -115,6 +115,16 @@ def with_field(mission, loop: PeriodicLoop, field) -> PeriodicLoop:
                         holding_torque=loop.include_holding_torque)._labelled(loop.label)
 
 
+def _sample_gains(loop, t_samples) -> dict:
+    """The kernels' gains ``K`` and the index ``phase`` of each sample's gain: the phase gains
+    and their phases; with cross-track corrections, each sample's own gain."""
+    if loop.cross_track_gains is None:
+        return {"K": np.asarray(loop.gains, dtype=float),
+                "phase": loop.phase_index(t_samples).astype(np.int64)}
+    return {"K": np.ascontiguousarray(loop.gain(t_samples), dtype=float),
+            "phase": np.arange(len(t_samples), dtype=np.int64)}
+
+
 def simulate_nonlinear(mission, design, *, orbits: float = 10.0, residual_dipole_Am2=None, x0=None,
                        inertia=None, sample_time_s: float | None = None, substeps: int = 1,
                        output_per_orbit: int = SIM_OUTPUT_DEFAULT, aero: bool | None = None,
@@ -252,8 +262,7 @@ def simulate_nonlinear(mission, design, *, orbits: float = 10.0, residual_dipole
         "drag_N": drag_N if aero_on else 0.0, "cp": cp, "h": h, "substeps": substeps,
         "n_steps": n_steps, "out_step": out_step, "out_theta": out_theta,
         "bo": tabulate(field, _from_epoch(t_nodes, t0)),
-        "m0": m0, "m_max": m_max, "sat_mode": sat_mode, "K": np.asarray(loop.gains, dtype=float),
-        "phase": loop.phase_index(t_samples).astype(np.int64),
+        "m0": m0, "m_max": m_max, "sat_mode": sat_mode, **_sample_gains(loop, t_samples),
         "dipole_input": loop.gain_input == "dipole", "q": np.asarray(loop.q, dtype=float), "S0": S0,
         "iz": loop.integral_indices,
         "window_step": int(np.ceil(window_start / h - 1e-9)),

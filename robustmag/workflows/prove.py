@@ -232,6 +232,13 @@ class SatelliteFamily:
                              f"design feeds back the integrals of {list(self.loop.integral)}: "
                              "certify it with rm.certify (vertices, samples, search)", "design")
         self.loop.require_periodic_field("Proofs over the box")
+        if self.loop.cross_track_gains is not None and np.any(self.loop.cross_track(0.0) != 0):
+            raise InputError(
+                f"design: its cross-track corrections act in this field (offset "
+                f"{float(self.loop.cross_track(0.0)):.3g}: the field's inclination is not the "
+                f"design's reference {self.loop.cross_track_xi_deg:g} deg); the proof covers the "
+                "phase gains alone: prove it in the reference field, or certify it with rm.certify",
+                "design")
         if not hasattr(self.loop.field, "harmonics"):
             raise InputError("field: the proof needs the exact sampled-data maps of a field with "
                              "harmonics (the mission's dipole field)", "field")
