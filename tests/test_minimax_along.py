@@ -138,3 +138,67 @@ def test_bad_along_input_is_refused(cubesat, start, inertias, kw, match):
 def test_an_orbit_phase_gain_is_refused_along_a_real_field(cubesat, start):
     with pytest.raises(InputError, match="field-phase schedule"):
         rm.tune_minimax(cubesat, replace(start, schedule="orbit"), along="igrf", progress=False)
+
+
+def test_cross_track_model_matches_the_package_linear_simulation(cubesat, start, inertias):
+    """With corrections L_k = 0.5 K_k the internal model along IGRF-14 (gain K_k + sigma L_k,
+    sigma at each step's midpoint) against simulate_linear of the corrected design."""
+    d = replace(start, cross_track_gains=0.5 * start.gains, cross_track_xi_deg=cubesat.orbit.xi_deg)
+    al = _along_settings(cubesat, d, inertias, "igrf", GOALS)
+    fp = _along_problem(cubesat, d, inertias, al)
+    assert fp.cross_track and fp.npar == 2 * fp.npar_gain
+    mt = fp.metrics(d.K, d.cross_track_gains)
+    late, dip = _simulated(cubesat, d, inertias, GOALS["epochs"])
+    np.testing.assert_allclose(mt["worst_amplitude_deg"], late.max(0), rtol=2e-2)
+    assert mt["peak_dipole_Am2"] == pytest.approx(dip.max(), rel=3e-2)
+    # the corrections act along the real field: without them the model differs
+    plain = fp.metrics(d.K, np.zeros_like(d.K))
+    assert abs(plain["worst_amplitude_deg"][0] - mt["worst_amplitude_deg"][0]) > 1e-3 * max(
+        mt["worst_amplitude_deg"])
+
+
+def test_cross_track_joint_gradient_matches_central_differences(cubesat, start, inertias,
+                                                                directional_derivatives):
+    prob = MinimaxProblem(cubesat, start, inertias=inertias[:2],
+                          field_xi_deg=[cubesat.orbit.xi_deg], steps_per_orbit=120,
+                          transient_orbits=0, **DIPOLE)
+    al = _along_settings(cubesat, start, inertias[:2], "igrf", dict(GOALS, orbits=2.0,
+                                                                      steps_per_orbit=120))
+    al["cross_track"] = True
+    fp = _along_problem(cubesat, start, inertias[:2], al)
+    n = prob.N * 3 * prob.nx
+    f = _joint_value_and_grad(prob, fp, 8.0, n)
+    P, gv, fd = directional_derivatives(f, 2 * n, 3)
+    assert gv == pytest.approx(fd, rel=1e-5, abs=1e-9)
+
+
+def test_tuning_with_cross_track_corrections(cubesat, start, inertias):
+    kw = dict(inertias=inertias, transient_orbits=0, steps_per_orbit=240, stages=((8, 12),),
+              along="igrf", along_goals=dict(GOALS, steps_per_orbit=480), progress=False,
+              **DIPOLE)
+    d = rm.tune_minimax(cubesat, start, cross_track=True, **kw)
+    assert d.cross_track_gains.shape == d.K.shape and np.any(d.cross_track_gains != 0)
+    assert d.cross_track_xi_deg == cubesat.orbit.xi_deg
+    assert d.parameters["along"]["cross_track"] is True
+    al = d.info["along"]
+    assert al["after"]["worst_ratio"] < al["before"]["worst_ratio"]
+    # the recorded responses are the corrected design's, by the package's simulation
+    late, _ = _simulated(cubesat, d, inertias, GOALS["epochs"])
+    np.testing.assert_allclose(al["after"]["worst_amplitude_deg"], late.max(0), rtol=3e-2)
+    # in the dipole the corrections do nothing: the dipole's steady state is K's alone
+    ss = steady_state(cubesat, d, inertia=inertias, steps_per_orbit=2400)
+    np.testing.assert_allclose(d.info["after"]["worst_amplitude_deg"],
+                               np.max(ss.amplitude_deg, axis=0), rtol=2e-2)
+    # tuning a corrected design again continues from its corrections
+    d2 = rm.tune_minimax(cubesat, d, **dict(kw, stages=((8, 2),)))
+    assert d2.info["along"]["before"]["worst_ratio"] == pytest.approx(
+        al["after"]["worst_ratio"], rel=1e-9)
+    assert np.any(d2.cross_track_gains != d.cross_track_gains)
+
+
+def test_cross_track_needs_a_real_field_and_the_reference_dipole(cubesat, start):
+    with pytest.raises(InputError, match="cross_track: the corrections act only along"):
+        rm.tune_minimax(cubesat, start, cross_track=True, progress=False)
+    with pytest.raises(InputError, match="reference inclination"):
+        rm.tune_minimax(cubesat, start, cross_track=True, along="igrf",
+                        field_xi_deg=[80.0, cubesat.orbit.xi_deg], progress=False)

@@ -290,7 +290,7 @@ def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
                  steps_per_orbit: int = 576, transient_orbits: int = 1,
                  transient_starts: int = 1, x0_dipole_every_step: bool = False,
                  stages=DEFAULT_STAGES, along=None, along_goals=None,
-                 progress: bool = True) -> Design:
+                 cross_track: bool = False, progress: bool = True) -> Design:
     """Tune every entry of a periodic gain for the worst case (module notes).
 
     Parameters
@@ -336,6 +336,12 @@ def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
         maps of ``map_days`` days along the field (as in
         :func:`~robustmag.tune_minimax_table`, each stage's metric the common quadratic
         Lyapunov function of every inertia's maps at the stage's start; None: no such goal).
+    cross_track : bool
+        Also tune cross-track corrections ``L_k`` of the phase gains (``Design.cross_track_gains``,
+        the gain ``K_k + sigma(t) L_k``; :func:`~robustmag.model.field.cross_track_offset`,
+        reference inclination the mission's), from zero; a design that has them keeps tuning
+        them. They act along the real field only (``along`` needed): in the problem's dipole
+        fields, which must then have the reference inclination, ``sigma = 0``.
     progress : bool
         tqdm bar over the iterations (stderr).
 
@@ -387,16 +393,31 @@ def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
 
     al = None if along is None else _along_settings(mission, design, inertias, along,
                                                      along_goals)
+    xt = validate.boolean(cross_track, "cross_track") or design.cross_track_gains is not None
+    if xt:
+        if al is None:
+            raise InputError("cross_track: the corrections act only along a real field (in the "
+                             "reference dipole the cross-track offset is 0): pass along=",
+                             "cross_track")
+        xi0 = (design.cross_track_xi_deg if design.cross_track_gains is not None
+               else mission.orbit.xi_deg)
+        if any(x != xi0 for x in xi):
+            raise InputError(f"field_xi_deg: with cross-track corrections the dipole fields must "
+                             f"have their reference inclination {xi0:g} deg (where they do not "
+                             f"act), got {xi}", "field_xi_deg")
+        al["cross_track"] = True
 
     t0 = time.perf_counter()
     prob = MinimaxProblem(mission, design, inertias=inertias, field_xi_deg=xi,
                           steps_per_orbit=steps, **tr, **limits)
     before = prob.metrics(K)
-    P = np.zeros(prob.N * 3 * prob.nx)
+    n_gain = prob.N * 3 * prob.nx
+    P = np.zeros(n_gain)
     fld_prob = None
     if al is not None:
         fld_prob = _along_problem(mission, design, inertias[al["inertias"]], al, maps=True)
-        along_before = fld_prob.metrics(K)
+        along_before = fld_prob.metrics(K, design.cross_track_gains)
+        P = np.zeros(fld_prob.npar)              # with corrections: [phase gains, corrections]
         jsr = []
         # one parameter vector: both problems scale the gain in the same way
         if not (np.allclose(fld_prob.K0, prob.K0) and np.allclose(fld_prob.colscale,
@@ -416,7 +437,7 @@ def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
             from .minimax_table import _lyapunov
             jsr.append(_lyapunov(fld_prob, P))
         vg = prob.value_and_grad(p) if fld_prob is None else _joint_value_and_grad(
-            prob, fld_prob, p)
+            prob, fld_prob, p, n_gain)
         res = _lbfgs(vg, prob.jnp, P, iters, bar,
                      "tune_minimax: the optimiser left the finite range (start from a stable "
                      "design)")
@@ -425,7 +446,8 @@ def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
                         "message": str(res.message)})
     if bar is not None:
         bar.close()
-    Kt = prob.gain(P)
+    Kt = prob.gain(P[:n_gain])
+    Lt = fld_prob.corrections(P) if xt else None
     after = prob.metrics(Kt)
     fine = MinimaxProblem(mission, design, inertias=inertias, field_xi_deg=xi,
                           steps_per_orbit=2 * prob.S, **tr, **limits).metrics(Kt)
@@ -444,7 +466,7 @@ def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
     if al is not None:
         parameters["along"] = {k: v for k, v in al.items() if k != "field_object"}
         info["along"] = _along_results(mission, design, inertias, al, fld_prob, along_before,
-                                       Kt)
+                                       Kt, Lt)
         if al["map_orbits"]:
             from .minimax_table import _lyapunov
             info["along"]["internal_jsr"] = {
@@ -452,7 +474,8 @@ def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
                 "note": "bounds on the internal model's one-orbit maps (Taylor steps) at the "
                         "problem's inertias, not a certificate: use joint_spectral_radius"}
     info["seconds"] = time.perf_counter() - t0
-    return replace(design, K=Kt, kind=kind, parameters=parameters, info=info)
+    extra = {} if not xt else {"cross_track_gains": Lt, "cross_track_xi_deg": xi0}
+    return replace(design, K=Kt, kind=kind, parameters=parameters, info=info, **extra)
 
 
 #: Defaults of ``tune_minimax(along_goals=...)``: the responses from x0 along a real field.
@@ -540,28 +563,31 @@ def _along_problem(mission, design, inertias, al, steps=None, maps=False):
         dipole_limit_Am2=al["dipole_limit_Am2"], correction="periodic",
         steps_per_orbit=al["steps_per_orbit"] if steps is None else steps,
         field=al["field_object"], map_limit=al["orbit_map_limit"] if maps else None,
-        map_orbits=al["map_orbits"] if maps else 0)
+        map_orbits=al["map_orbits"] if maps else 0, cross_track=al.get("cross_track", False))
 
 
-def _joint_value_and_grad(prob, fld_prob, p):
+def _joint_value_and_grad(prob, fld_prob, p, n_gain=None):
     """Jitted ``P -> (objective, gradient)`` of both problems' ratios: the log of the p-norm of
-    all of them (the two log p-norms combined exactly)."""
+    all of them (the two log p-norms combined exactly); the dipole problem's parameters are the
+    first ``n_gain`` (the phase gains; then the cross-track corrections, if any)."""
     jax, jnp = prob.jax, prob.jnp
+    n_gain = prob.N * 3 * prob.nx if n_gain is None else n_gain
 
     def f(P):
-        return jnp.logaddexp(p * prob.objective(P, p), p * fld_prob.objective(P, p)) / p
+        return jnp.logaddexp(p * prob.objective(P[:n_gain], p),
+                             p * fld_prob.objective(P, p)) / p
     return jax.jit(jax.value_and_grad(f))
 
 
-def _along_results(mission, design, inertias, al, fld_prob, before, Kt) -> dict:
+def _along_results(mission, design, inertias, al, fld_prob, before, Kt, Lt=None) -> dict:
     """Worst cases of the responses along the field: before/after at the problem's inertias,
     after at all inertias, and their change with twice the steps."""
-    after = fld_prob.metrics(Kt)
+    after = fld_prob.metrics(Kt, Lt)
     out = {"before": before, "after": after}
     if len(al["inertias"]) < len(inertias):
-        out["after_all_inertias"] = _along_problem(mission, design, inertias, al).metrics(Kt)
+        out["after_all_inertias"] = _along_problem(mission, design, inertias, al).metrics(Kt, Lt)
     fine = _along_problem(mission, design, inertias[al["inertias"]], al,
-                          steps=2 * fld_prob.steps_per_orbit).metrics(Kt)
+                          steps=2 * fld_prob.steps_per_orbit).metrics(Kt, Lt)
     out["discretisation_change"] = {
         "amplitude_deg": float(np.max(np.abs(np.subtract(fine["worst_amplitude_deg"],
                                                          after["worst_amplitude_deg"])))),

@@ -61,7 +61,7 @@ import numpy as np
 from ..errors import InputError
 from ..mission import load_mission
 from ..model.allocation import weighted_projection
-from ..model.field import field_for
+from ..model.field import cross_track_offset, field_for
 from ..model.loop import PeriodicLoop, skew
 from .common import Design
 from .minimax import _count, _inertias, _jax, _lbfgs, _positive, _stages, _tuned_kind
@@ -96,7 +96,8 @@ class TableMinimaxProblem:
 
     def __init__(self, mission, design, *, inertias, epochs_s, orbits, settle_orbits,
                  angle_limit_deg, early_limit_deg, dipole_limit_Am2, correction,
-                 steps_per_orbit, field=None, map_limit=None, map_orbits=0):
+                 steps_per_orbit, field=None, map_limit=None, map_orbits=0,
+                 cross_track=False):
         jax, jnp = _jax()
         self.jax, self.jnp = jax, jnp
         fld = field_for(mission) if field is None else field
@@ -123,6 +124,10 @@ class TableMinimaxProblem:
         ends = E[:, None] + np.cumsum(hs, axis=1)
         tm = ends - 0.5 * hs                                                # step midpoints
         G, Cb, kidx = self._input_maps(loop, design, tm)
+        # cross-track corrections K_k + sigma(t) L_k (tuned with the phase gains)
+        self.cross_track = bool(cross_track) or design.cross_track_gains is not None
+        self.xi0 = (design.cross_track_xi_deg if design.cross_track_gains is not None
+                    else mission.orbit.xi_deg)
         w = loop.disturbance_torque(tm.ravel()).reshape(self.nJ, self.ne, self.S, 3)
         sc = np.ones(self.nx)
         sc[3:6] = mission.orbit.rate_rad_s
@@ -133,6 +138,15 @@ class TableMinimaxProblem:
         self.K0 = np.asarray(design.K, dtype=float) * sc
         self.colscale = np.sqrt(np.mean(self.K0 ** 2, axis=(0, 1))) + 1e-30
         self.npar = (self.spo_gain if correction == "periodic" else self.M) * 3 * self.nx
+        self.npar_gain = self.npar
+        if self.cross_track:
+            if design.schedule == "time":
+                raise InputError("cross_track: corrections are for periodic phase gains, not a "
+                                 "time table", "cross_track")
+            L0 = (np.zeros_like(self.K0) if design.cross_track_gains is None
+                  else np.asarray(design.cross_track_gains, dtype=float) * sc)
+            self.L0 = L0
+            self.npar = 2 * self.npar_gain
         x0 = np.zeros(self.nx)
         x0[:6] = mission.x0
         self.limits = (math.radians(angle_limit_deg), math.radians(early_limit_deg),
@@ -143,6 +157,8 @@ class TableMinimaxProblem:
                        k=j(kidx.T), bw=j(np.swapaxes(bw, 0, 1)),
                        K0=j(self.K0), cs=j(self.colscale),
                        x0=j(np.broadcast_to(x0 / sc, (self.ne, self.nJ, self.nx)).copy()))
+        if self.cross_track:
+            self._c.update(L0=j(self.L0), s=j(cross_track_offset(self.field, tm, self.xi0).T))
         # one-orbit maps of the windows [i T, (i + 1) T) from the field's epoch (on the grid)
         self.map_orbits = int(map_orbits)
         self.map_limit = None if map_limit is None else float(map_limit)
@@ -150,6 +166,8 @@ class TableMinimaxProblem:
             tw = (np.arange(self.map_orbits)[:, None] * spo + np.arange(spo)[None] + 0.5) * h
             Gw, _, kw = self._input_maps(loop, design, tw)
             self._c.update(wG=j(np.swapaxes(Gw, 0, 1)), wk=j(kw.T))
+            if self.cross_track:
+                self._c["ws"] = j(cross_track_offset(self.field, tw, self.xi0).T)
             self.set_lyapunov(np.broadcast_to(np.eye(self.nx), (self.nJ, self.nx, self.nx)))
 
     @staticmethod
@@ -176,7 +194,15 @@ class TableMinimaxProblem:
 
     # ------------------------------------------------------------------ parameters
     def _table(self, P):
-        """The scaled table (M, 3, nx) of the parameters (a jax array)."""
+        """The scaled table (M, 3, nx) of the parameters (a jax array); with cross-track
+        corrections the pair (table, corrections)."""
+        c, nx = self._c, self.nx
+        if self.cross_track:
+            return (self._gain_table(P[:self.npar_gain]),
+                    c["L0"] + P[self.npar_gain:].reshape(self.M, 3, nx) * c["cs"])
+        return self._gain_table(P)
+
+    def _gain_table(self, P):
         c, nx = self._c, self.nx
         if self.correction == "periodic":
             dK = P.reshape(self.spo_gain, 3, nx) * c["cs"]
@@ -185,7 +211,20 @@ class TableMinimaxProblem:
 
     def gain(self, P) -> np.ndarray:
         """The table (M, 3, nx) in physical units of the parameters P."""
-        return np.asarray(self._table(self.jnp.asarray(P, dtype=float))) / self.scale
+        P = self.jnp.asarray(P, dtype=float)[:self.npar_gain]
+        return np.asarray(self._gain_table(P)) / self.scale
+
+    def corrections(self, P) -> np.ndarray:
+        """The cross-track corrections (M, 3, nx) in physical units of the parameters P."""
+        return np.asarray(self._table(self.jnp.asarray(P, dtype=float))[1]) / self.scale
+
+    @staticmethod
+    def _at(K, kidx, s):
+        """Gains (..., 3, nx) of the slots ``kidx``: ``K[kidx]``, or with corrections
+        ``K[kidx] + s L[kidx]`` for a pair ``K = (table, L)``."""
+        if isinstance(K, tuple):
+            return K[0][kidx] + s[..., None, None] * K[1][kidx]
+        return K[kidx]
 
     # ------------------------------------------------------------------ internal model
     def _quantities(self, P):
@@ -204,7 +243,7 @@ class TableMinimaxProblem:
     def orbit_maps(self, K):
         """One-orbit maps (W, nJ, nx, nx) [scaled states] of the scaled table K."""
         jax, jnp, c = self.jax, self.jnp, self._c
-        F = c["wG"] @ K[c["wk"]]                                        # (spo, W, 3, nx)
+        F = c["wG"] @ self._at(K, c["wk"], c.get("ws"))                 # (spo, W, 3, nx)
         hZ = self.h * (c["A"][None, None] - jnp.einsum("jik,swkl->swjil", c["B"], F))
         E = self._exp(hZ, TAYLOR_DEGREE)
 
@@ -223,7 +262,7 @@ class TableMinimaxProblem:
     def _response(self, K):
         """Angles (S, ne, nJ, 3) and |dipole| of the scaled table K from x0."""
         jax, jnp, c, nx = self.jax, self.jnp, self._c, self.nx
-        Ks = K[c["k"]]                                                  # (S, ne, 3, nx)
+        Ks = self._at(K, c["k"], c.get("s"))                            # (S, ne, 3, nx)
         F = c["G"] @ Ks                                                 # torque = -F x
         Fm = c["Cb"] @ Ks                                               # dipole = -Fm x
         hZ = c["hs"] * (c["A"][None, None] - jnp.einsum("jik,sekl->sejil", c["B"], F))
@@ -266,12 +305,16 @@ class TableMinimaxProblem:
         """Worst cases of the table of the parameters P (module notes)."""
         return self._metrics(self._quantities(self.jnp.asarray(P, dtype=float)))
 
-    def metrics(self, K) -> dict:
-        """Worst cases of any table K (M, 3, nx) [physical units] in the internal model."""
+    def metrics(self, K, L=None) -> dict:
+        """Worst cases of any table K (M, 3, nx) [physical units] in the internal model (with
+        cross-track corrections: and the corrections L, default none)."""
         K = np.asarray(K, dtype=float)
         if K.shape != self.K0.shape:
             raise InputError(f"K: expected a table of shape {self.K0.shape}, got {K.shape}", "K")
         Ks = self.jnp.asarray(K * self.scale)
+        if self.cross_track:
+            L = np.zeros_like(K) if L is None else np.asarray(L, dtype=float)
+            Ks = (Ks, self.jnp.asarray(L * self.scale))
         return self._metrics((*self._response(Ks),
                               self._map_norms(Ks) if self.map_orbits else None))
 
