@@ -37,7 +37,11 @@ dipole component over ``dipole_limit_Am2``, and with ``orbit_map_limit`` the nor
 one-orbit maps along the field (the responses from one ``x0`` are not the loop's stability:
 tuned on them alone, some orbit's map of the day can come to grow). The objective is the log of
 the ``p``-norm of the ratios of both models; one gain meets the dipole's periodic goals and the
-real field's.
+real field's. With ``cross_track=True`` the parameters also hold cross-track corrections
+``L_k`` of the phase gains (``Design.cross_track_gains``; the gain ``K_k + sigma(t) L_k``,
+``sigma`` the field's orbit-averaged cross-track offset from the mission's dipole,
+:func:`~robustmag.model.field.cross_track_offset`): 0 in the dipole problem, they shape the
+responses along the real field only (docs/model.md, "Cross-track corrections").
 Theory and measurements: docs/designs.md ("Minimax tuning").
 """
 
