@@ -94,20 +94,24 @@ RUNS = (
          along=dict(ALONG, angle_limit_deg=0.90, steps_per_orbit=576, inertias=None,
                     orbit_map_limit=0.9),
          stages=((128, 40),)),
-    # run 8: the phase gains and their cross-track corrections tuned together (cross_track=
-    # True; the corrections act along IGRF-14 only, the dipole's goals are the phase gains'),
-    # run 7's goals along IGRF-14 from 16 start times
-    # spread over the day and the orbit phase, 6 orbits each (run 7, tuned from the Monte
-    # Carlo's three epochs, tumbled from one start time of the check and exceeded 1 deg from
-    # 17; the phase gains alone, tuned from such start times, missed the dipole's goals)
-    dict(steps_per_orbit=576, transient_orbits=2, transient_starts=96, x0_dipole_every_step=True,
-         angle_limit_deg=0.775, dipole_limit_Am2=48.0, nominal_limit_deg=0.097, rho_limit=0.47,
-         cross_track=True,
-         along=dict(ALONG, angle_limit_deg=0.90, steps_per_orbit=576, inertias=None,
-                    orbit_map_limit=0.9, orbits=6.0, early_limit_deg=5.0,
-                    epochs=[5400.0 * k + 5370.0 * ((k * 0.41421356) % 1.0) for k in range(16)]),
-         stages=((128, 40),)),
 )
+# Probes (not shipped): one more run from a file (``--resume FILE --probe NAME``), written to
+# --output with the same checks
+PROBES = {
+    # the phase gains and their cross-track corrections tuned together (cross_track=True; the
+    # corrections act along IGRF-14 only, the dipole's goals are the phase gains'), run 7's
+    # goals along IGRF-14 from 16 start times spread over the day and the orbit phase, 6 orbits
+    # each (run 7, tuned from the Monte Carlo's three epochs, tumbled from one start time of
+    # the check and exceeded 1 deg from 17)
+    "cross-track": dict(
+        steps_per_orbit=576, transient_orbits=2, transient_starts=96, x0_dipole_every_step=True,
+        angle_limit_deg=0.775, dipole_limit_Am2=48.0, nominal_limit_deg=0.097, rho_limit=0.47,
+        cross_track=True,
+        along=dict(ALONG, angle_limit_deg=0.90, steps_per_orbit=576, inertias=None,
+                   orbit_map_limit=0.9, orbits=6.0, early_limit_deg=5.0,
+                   epochs=[5400.0 * k + 5370.0 * ((k * 0.41421356) % 1.0) for k in range(16)]),
+        stages=((128, 40),)),
+}
 TRANSIENT_STARTS = 192
 START_COUNT = 24                        # start times of the check in IGRF-14 (start_times_s)
 
@@ -217,11 +221,13 @@ def main(argv=None):
                     "checks and write it to --output")
     ap.add_argument("--until", type=int, default=None, help="with --resume: stop after this "
                     "many entries of RUNS (default all)")
+    ap.add_argument("--probe", choices=sorted(PROBES), help="with --resume: run this probe "
+                    "(PROBES) from the file instead of the remaining RUNS")
     ap.add_argument("--no-checks", action="store_true", help="write the tuned design without "
                     "its checks (an intermediate file to --resume from)")
     args = ap.parse_args(argv)
-    if args.until is not None and not args.resume:
-        ap.error("--until: only with --resume")
+    if (args.until is not None or args.probe) and not args.resume:
+        ap.error("--until, --probe: only with --resume")
     m = rm.load_mission("goce")
     t0 = time.perf_counter()
     run_1 = None
@@ -235,6 +241,8 @@ def main(argv=None):
             # run 1 of the first shipped file was a probe's, recorded apart (info["run_1"])
             done = len(runs) + (run_1 is not None)
             start, todo = d.info.get("start", d.label), RUNS[done:args.until]
+            if args.probe:
+                todo = [PROBES[args.probe]]
             if not todo:
                 ap.error(f"--resume: {args.resume} records {done} runs; nothing left to run")
         else:

@@ -158,7 +158,11 @@ class TableMinimaxProblem:
                        K0=j(self.K0), cs=j(self.colscale),
                        x0=j(np.broadcast_to(x0 / sc, (self.ne, self.nJ, self.nx)).copy()))
         if self.cross_track:
-            self._c.update(L0=j(self.L0), s=j(cross_track_offset(self.field, tm, self.xi0).T))
+            sig = cross_track_offset(self.field, tm, self.xi0)
+            # a unit parameter of the corrections moves the gain along the responses as much
+            # as one of the phase gains: scaled by 1 / rms(sigma)
+            self.cross_track_scale = 1.0 / max(float(np.sqrt(np.mean(sig ** 2))), 1e-3)
+            self._c.update(L0=j(self.L0), s=j(sig.T), ls=j(self.colscale * self.cross_track_scale))
         # one-orbit maps of the windows [i T, (i + 1) T) from the field's epoch (on the grid)
         self.map_orbits = int(map_orbits)
         self.map_limit = None if map_limit is None else float(map_limit)
@@ -199,7 +203,7 @@ class TableMinimaxProblem:
         c, nx = self._c, self.nx
         if self.cross_track:
             return (self._gain_table(P[:self.npar_gain]),
-                    c["L0"] + P[self.npar_gain:].reshape(self.M, 3, nx) * c["cs"])
+                    c["L0"] + P[self.npar_gain:].reshape(self.M, 3, nx) * c["ls"])
         return self._gain_table(P)
 
     def _gain_table(self, P):
