@@ -59,8 +59,7 @@ from .loop_sampled import SampledDataMixin, sample_count, skew
 
 __all__ = ["ANGLE_NAMES", "DEFAULT_METHOD", "DEFAULT_RTOL", "GAIN_INPUTS", "GAIN_SCHEDULES",
            "PeriodicLoop", "check_cross_track", "check_gains", "check_integral", "gain_of",
-           "residual_dipole",
-           "check_slots", "sample_count", "skew"]
+           "residual_dipole", "check_slots", "sample_count", "skew"]
 
 _MAX_FAST_STEPS = 8192          # segments per orbit beyond which a fast loop gets one fixed evaluation          # memory of the exact sampled-data maps per chunk of inertias
 DEFAULT_RTOL = 1e-6
