@@ -1,4 +1,4 @@
-"""Cross-track corrections of the phase gains: ``K_k + sigma(t) L_k`` (``Design.cross_track_gains``)."""
+"""Cross-track corrections of the phase gains, ``K_k + sigma(t) L_k`` (Design.cross_track_gains)."""
 
 import math
 from dataclasses import replace
