@@ -137,3 +137,15 @@ def test_x0_dipole_at_every_step_matches_the_loop_control(goce, start, inertias)
     assert ref > 1.05 * p0                       # this gain peaks at x0 away from the node
     with pytest.raises(InputError, match="x0_dipole_every_step"):
         rm.tune_minimax(goce, start, x0_dipole_every_step=1, progress=False)
+
+
+def test_a_stage_that_ends_on_a_non_finite_objective_warns():
+    import jax.numpy as jnp
+    from robustmag.design.minimax import _lbfgs
+
+    def vg(x):             # a quadratic with its minimum at 0, undefined below 0.5
+        v = jnp.where(x[0] < 0.5, jnp.nan, x[0] ** 2)
+        return v, jnp.array([2.0 * x[0]])
+    with pytest.warns(RuntimeWarning, match="non-finite objective"):
+        res = _lbfgs(vg, jnp, np.array([1.0]), 20, None, "left the finite range")
+    assert np.isfinite(res.x).all()

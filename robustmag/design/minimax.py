@@ -134,6 +134,12 @@ def _lbfgs(value_and_grad, jnp, P, iters, bar, failure):
                    callback=(lambda _x: bar.update(1)) if bar is not None else None)
     if not np.all(np.isfinite(res.x)):
         raise InputError(failure, "design")
+    if not np.isfinite(res.fun):
+        import warnings
+        warnings.warn(f"minimax tuning: the stage ended on a non-finite objective after "
+                      f"{res.nit} iterations (L-BFGS-B: {res.message}); the gain is its last "
+                      "iterate: check its metrics, or start from a better-conditioned design",
+                      RuntimeWarning, stacklevel=3)
     return res
 
 

@@ -158,11 +158,10 @@ class TableMinimaxProblem:
                        K0=j(self.K0), cs=j(self.colscale),
                        x0=j(np.broadcast_to(x0 / sc, (self.ne, self.nJ, self.nx)).copy()))
         if self.cross_track:
+            # the corrections' parameters scaled like the phase gains' (scaled by 1 / rms(sigma)
+            # instead, the GOCE probe's L-BFGS stopped early: docs/designs.md)
             sig = cross_track_offset(self.field, tm, self.xi0)
-            # a unit parameter of the corrections moves the gain along the responses as much
-            # as one of the phase gains: scaled by 1 / rms(sigma)
-            self.cross_track_scale = 1.0 / max(float(np.sqrt(np.mean(sig ** 2))), 1e-3)
-            self._c.update(L0=j(self.L0), s=j(sig.T), ls=j(self.colscale * self.cross_track_scale))
+            self._c.update(L0=j(self.L0), s=j(sig.T), ls=j(self.colscale))
         # one-orbit maps of the windows [i T, (i + 1) T) from the field's epoch (on the grid)
         self.map_orbits = int(map_orbits)
         self.map_limit = None if map_limit is None else float(map_limit)
