@@ -21,7 +21,11 @@ orbits at the vertices (``--recheck FILE`` redoes only these). Needs jax
 fields").
 
     python studies/joint_minimax_design.py [-o robustmag/designs/goce-joint-minimax.json]
-        [--resume FILE [--until N] [--no-checks] | --recheck FILE]
+        [--resume FILE [--until N | --probe NAME] [--no-checks] | --recheck FILE]
+
+``--probe NAME`` runs one entry of PROBES (not shipped; e.g. ``cross-track``: the phase gains
+and their cross-track corrections tuned from 16 start times along IGRF-14) from FILE instead
+of the remaining RUNS; its results are in docs/designs.md.
 """
 
 import argparse
