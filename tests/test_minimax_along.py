@@ -63,14 +63,20 @@ def test_periodic_gain_along_igrf_matches_the_package_linear_simulation(cubesat,
     assert mt["peak_dipole_Am2"] == pytest.approx(dip.max(), rel=3e-2)
 
 
-def test_joint_gradient_matches_central_differences(cubesat, start, inertias,
-                                                    directional_derivatives):
+def _small_joint_problems(cubesat, start, inertias, cross_track=False):
+    """The dipole problem and the along-IGRF-14 one at two inertias, 120 steps per orbit."""
     prob = MinimaxProblem(cubesat, start, inertias=inertias[:2],
                           field_xi_deg=[cubesat.orbit.xi_deg], steps_per_orbit=120,
                           transient_orbits=0, **DIPOLE)
     al = _along_settings(cubesat, start, inertias[:2], "igrf", dict(GOALS, orbits=2.0,
                                                                       steps_per_orbit=120))
-    fp = _along_problem(cubesat, start, inertias[:2], al)
+    al["cross_track"] = cross_track
+    return prob, _along_problem(cubesat, start, inertias[:2], al)
+
+
+def test_joint_gradient_matches_central_differences(cubesat, start, inertias,
+                                                    directional_derivatives):
+    prob, fp = _small_joint_problems(cubesat, start, inertias)
     f = _joint_value_and_grad(prob, fp, 8.0)
     P, gv, fd = directional_derivatives(f, prob.N * 3 * prob.nx, 3)
     assert gv == pytest.approx(fd, rel=1e-5, abs=1e-9)
@@ -159,13 +165,7 @@ def test_cross_track_model_matches_the_package_linear_simulation(cubesat, start,
 
 def test_cross_track_joint_gradient_matches_central_differences(cubesat, start, inertias,
                                                                 directional_derivatives):
-    prob = MinimaxProblem(cubesat, start, inertias=inertias[:2],
-                          field_xi_deg=[cubesat.orbit.xi_deg], steps_per_orbit=120,
-                          transient_orbits=0, **DIPOLE)
-    al = _along_settings(cubesat, start, inertias[:2], "igrf", dict(GOALS, orbits=2.0,
-                                                                      steps_per_orbit=120))
-    al["cross_track"] = True
-    fp = _along_problem(cubesat, start, inertias[:2], al)
+    prob, fp = _small_joint_problems(cubesat, start, inertias, cross_track=True)
     n = prob.N * 3 * prob.nx
     f = _joint_value_and_grad(prob, fp, 8.0, n)
     P, gv, fd = directional_derivatives(f, 2 * n, 3)
