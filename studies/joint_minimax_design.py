@@ -23,9 +23,10 @@ fields").
     python studies/joint_minimax_design.py [-o robustmag/designs/goce-joint-minimax.json]
         [--resume FILE [--until N | --probe NAME] [--no-checks] | --recheck FILE]
 
-``--probe NAME`` runs one entry of PROBES (not shipped; e.g. ``cross-track``: the phase gains
-and their cross-track corrections tuned from 16 start times along IGRF-14) from FILE instead
-of the remaining RUNS; its results are in docs/designs.md.
+``--probe NAME`` runs the runs of one entry of PROBES (not shipped; e.g. ``cross-track``: the
+phase gains and their cross-track corrections tuned from 16 start times along IGRF-14;
+``cross-track-continued``: the same continued for 90 more iterations) from FILE instead of the
+remaining RUNS; their results are in docs/designs.md.
 """
 
 import argparse
@@ -99,22 +100,29 @@ RUNS = (
                     orbit_map_limit=0.9),
          stages=((128, 40),)),
 )
-# Probes (not shipped): one more run from a file (``--resume FILE --probe NAME``), written to
-# --output with the same checks
+# Probes (not shipped): runs from a file (``--resume FILE --probe NAME``; each entry a tuple of
+# runs, one after the other), written to --output with the same checks
+# the phase gains and their cross-track corrections tuned together (cross_track=True; the
+# corrections act along IGRF-14 only, the dipole's goals are the phase gains'), run 7's goals
+# along IGRF-14 from 16 start times spread over the day and the orbit phase, 6 orbits each (run
+# 7, tuned from the Monte Carlo's three epochs, tumbled from one start time of the check and
+# exceeded 1 deg from 17)
+CROSS_TRACK = dict(
+    steps_per_orbit=576, transient_orbits=2, transient_starts=96, x0_dipole_every_step=True,
+    angle_limit_deg=0.775, dipole_limit_Am2=48.0, nominal_limit_deg=0.097, rho_limit=0.47,
+    cross_track=True,
+    along=dict(ALONG, angle_limit_deg=0.90, steps_per_orbit=576, inertias=None,
+               orbit_map_limit=0.9, orbits=6.0, early_limit_deg=5.0,
+               epochs=[5400.0 * k + 5370.0 * ((k * 0.41421356) % 1.0) for k in range(16)]),
+    stages=((128, 40),))
+_XT15 = dict(CROSS_TRACK, stages=((128, 15),))
 PROBES = {
-    # the phase gains and their cross-track corrections tuned together (cross_track=True; the
-    # corrections act along IGRF-14 only, the dipole's goals are the phase gains'), run 7's
-    # goals along IGRF-14 from 16 start times spread over the day and the orbit phase, 6 orbits
-    # each (run 7, tuned from the Monte Carlo's three epochs, tumbled from one start time of
-    # the check and exceeded 1 deg from 17)
-    "cross-track": dict(
-        steps_per_orbit=576, transient_orbits=2, transient_starts=96, x0_dipole_every_step=True,
-        angle_limit_deg=0.775, dipole_limit_Am2=48.0, nominal_limit_deg=0.097, rho_limit=0.47,
-        cross_track=True,
-        along=dict(ALONG, angle_limit_deg=0.90, steps_per_orbit=576, inertias=None,
-                   orbit_map_limit=0.9, orbits=6.0, early_limit_deg=5.0,
-                   epochs=[5400.0 * k + 5370.0 * ((k * 0.41421356) % 1.0) for k in range(16)]),
-        stages=((128, 40),)),
+    "cross-track": (CROSS_TRACK,),
+    # continued (it had stopped at its iteration limit): 45 more iterations in runs of 15, then
+    # 45 with the goal along IGRF-14 at 0.95 deg (the nonlinear runs from spread start times
+    # followed the internal model to a few per cent) to let the dipole's goals take the balance
+    "cross-track-continued": (CROSS_TRACK, _XT15, _XT15, _XT15)
+    + (dict(_XT15, along=dict(CROSS_TRACK["along"], angle_limit_deg=0.95)),) * 3,
 }
 TRANSIENT_STARTS = 192
 START_COUNT = 24                        # start times of the check in IGRF-14 (start_times_s)
@@ -246,7 +254,7 @@ def main(argv=None):
             done = len(runs) + (run_1 is not None)
             start, todo = d.info.get("start", d.label), RUNS[done:args.until]
             if args.probe:
-                todo = [PROBES[args.probe]]
+                todo = list(PROBES[args.probe])
             if not todo:
                 ap.error(f"--resume: {args.resume} records {done} runs; nothing left to run")
         else:
