@@ -123,6 +123,11 @@ PROBES = {
     # followed the internal model to a few per cent) to let the dipole's goals take the balance
     "cross-track-continued": (CROSS_TRACK, _XT15, _XT15, _XT15)
     + (dict(_XT15, along=dict(CROSS_TRACK["along"], angle_limit_deg=0.95)),) * 3,
+    # from cross-track-continued's file: the transient along IGRF-14 in orbits 1-3 <= 4 deg
+    # (from start times it was not tuned on the continued probe's reached 6-7 deg, where the
+    # nonlinear loop leaves the linear model)
+    "early-limit": (dict(_XT15, along=dict(CROSS_TRACK["along"], angle_limit_deg=0.95,
+                                           early_limit_deg=4.0)),),
 }
 TRANSIENT_STARTS = 192
 START_COUNT = 24                        # start times of the check in IGRF-14 (start_times_s)
