@@ -116,18 +116,18 @@ CROSS_TRACK = dict(
                epochs=[5400.0 * k + 5370.0 * ((k * 0.41421356) % 1.0) for k in range(16)]),
     stages=((128, 40),))
 _XT15 = dict(CROSS_TRACK, stages=((128, 15),))
+_XT95 = dict(_XT15, along=dict(CROSS_TRACK["along"], angle_limit_deg=0.95))
 PROBES = {
     "cross-track": (CROSS_TRACK,),
     # continued (it had stopped at its iteration limit): 45 more iterations in runs of 15, then
     # 45 with the goal along IGRF-14 at 0.95 deg (the nonlinear runs from spread start times
     # followed the internal model to a few per cent) to let the dipole's goals take the balance
     "cross-track-continued": (CROSS_TRACK, _XT15, _XT15, _XT15)
-    + (dict(_XT15, along=dict(CROSS_TRACK["along"], angle_limit_deg=0.95)),) * 3,
+    + (_XT95,) * 3,
     # from cross-track-continued's file: the transient along IGRF-14 in orbits 1-3 <= 4 deg
     # (from start times it was not tuned on the continued probe's reached 6-7 deg, where the
     # nonlinear loop leaves the linear model)
-    "early-limit": (dict(_XT15, along=dict(CROSS_TRACK["along"], angle_limit_deg=0.95,
-                                           early_limit_deg=4.0)),),
+    "early-limit": (dict(_XT95, along=dict(_XT95["along"], early_limit_deg=4.0)),),
 }
 TRANSIENT_STARTS = 192
 START_COUNT = 24                        # start times of the check in IGRF-14 (start_times_s)
