@@ -57,9 +57,10 @@ from .. import validate
 from ..errors import InputError
 from ..mission import load_mission
 from ..model.allocation import weighted_projection
-from ..model.field import DipoleField
+from ..model.field import DipoleField, cross_track_offset
 from ..model.loop import PeriodicLoop, skew
 from .common import Design
+from .minimax_family import family_settings
 
 #: Default smoothing stages ``(p, iterations)`` of the max.
 DEFAULT_STAGES = ((16, 100), (64, 100))
@@ -153,16 +154,31 @@ class MinimaxProblem:
 
     def __init__(self, mission, design, *, inertias, field_xi_deg, angle_limit_deg,
                  dipole_limit_Am2, nominal_limit_deg, rho_limit, steps_per_orbit,
-                 transient_orbits, transient_starts=1, x0_dipole_every_step=False):
+                 transient_orbits, transient_starts=1, x0_dipole_every_step=False,
+                 family_xi_deg=(), family_rho_limit=None, family_angle_limit_deg=None,
+                 cross_track_xi_deg=None):
         jax, jnp = _jax()
         self.jax, self.jnp = jax, jnp
         self.mission, self.design = mission, design
         self.inertias = inertias
-        self.xi = tuple(float(x) for x in field_xi_deg)
+        self.xi_main = tuple(float(x) for x in field_xi_deg)
+        self.xi_family = tuple(float(x) for x in family_xi_deg)
+        self.xi = self.xi_main + self.xi_family
         loop = PeriodicLoop(mission, design, inertias=inertias)
         self.N, self.nx, self.T = loop.phases, loop.nx, loop.period_s
         self.nJ, self.nf = len(inertias), len(self.xi)
         self.n = self.nf * self.nJ
+        self.n_main = len(self.xi_main) * self.nJ      # systems of the main fields come first
+        # cross-track corrections K_k + sigma L_k, sigma = cot xi - cot xi0 in a dipole field
+        self.cross_track = cross_track_xi_deg is not None
+        self.xi0 = None if cross_track_xi_deg is None else float(cross_track_xi_deg)
+        self.ng = self.N * 3 * self.nx
+        self.npar = 2 * self.ng if self.cross_track else self.ng
+        sig = np.zeros(self.nf)
+        if self.cross_track:
+            sig = np.array([cross_track_offset(DipoleField(1.0, 1.0, x), 0.0, self.xi0)
+                            for x in self.xi], dtype=float)
+        self.sigma = sig
         self.per = -(-int(steps_per_orbit) // self.N)
         self.S = self.N * self.per
         self.h = self.T / self.S
@@ -196,29 +212,50 @@ class MinimaxProblem:
         x0[:6] = mission.x0
         self.limits = (math.radians(angle_limit_deg), float(dipole_limit_Am2),
                        math.radians(nominal_limit_deg), float(rho_limit))
+        self.family_limits = (
+            None if family_rho_limit is None else float(family_rho_limit),
+            None if family_angle_limit_deg is None else math.radians(family_angle_limit_deg))
         self.ntr = transient_orbits
         self.nstarts = transient_starts
         self.x0_every = bool(x0_dipole_every_step)
         j = jnp.asarray
         self._c = dict(A=j(A), B=j(B), G=j(np.stack(G)), Cb=j(np.stack(Cb)),
                        kidx=j(np.stack(kidx)), fid=j(self.fid), bw=j(np.concatenate(bw, 0) / sc),
-                       K0=j(self.K0), cs=j(self.colscale), x0=j(x0 / sc))
+                       K0=j(self.K0), cs=j(self.colscale), x0=j(x0 / sc), sig=j(sig))
+        if self.cross_track:
+            L0 = (np.zeros_like(self.K0) if design.cross_track_gains is None
+                  else np.asarray(design.cross_track_gains, dtype=float) * sc)
+            self.L0 = L0
+            self._c["L0"] = j(L0)
 
     # ------------------------------------------------------------------ internal model
     def gain(self, P) -> np.ndarray:
         """The gain (N, 3, nx) in physical units of the parameters P."""
-        P = np.asarray(P, dtype=float).reshape(self.N, 3, self.nx)
+        P = np.asarray(P, dtype=float)[:self.ng].reshape(self.N, 3, self.nx)
         return (self.K0 + P * self.colscale) / self.scale
 
-    def parameters(self, K) -> np.ndarray:
-        """Inverse of :meth:`gain`."""
-        return ((np.asarray(K, dtype=float) * self.scale - self.K0) / self.colscale).ravel()
+    def corrections(self, P) -> np.ndarray:
+        """The cross-track corrections (N, 3, nx) in physical units of the parameters P."""
+        P = np.asarray(P, dtype=float)[self.ng:].reshape(self.N, 3, self.nx)
+        return (self.L0 + P * self.colscale) / self.scale
+
+    def parameters(self, K, L=None) -> np.ndarray:
+        """Inverse of :meth:`gain` (with cross-track corrections: of both)."""
+        p = ((np.asarray(K, dtype=float) * self.scale - self.K0) / self.colscale).ravel()
+        if not self.cross_track:
+            return p
+        dL = (np.zeros_like(self.K0) if L is None
+              else np.asarray(L, dtype=float) * self.scale - self.L0)
+        return np.concatenate([p, (dL / self.colscale).ravel()])
 
     def _quantities(self, P):
         jax, jnp, c = self.jax, self.jnp, self._c
         n, nx, S = self.n, self.nx, self.S
-        K = c["K0"] + P.reshape(self.N, 3, nx) * c["cs"]
+        K = c["K0"] + P[:self.ng].reshape(self.N, 3, nx) * c["cs"]
         Kt = K[c["kidx"]]                                       # (nf, S, 3, nx)
+        if self.cross_track:
+            L = c["L0"] + P[self.ng:].reshape(self.N, 3, nx) * c["cs"]
+            Kt = Kt + c["sig"][:, None, None, None] * L[c["kidx"]]
         F = jnp.einsum("fsij,fsjk->fsik", c["G"], Kt)[c["fid"]]          # torque = -F x
         Fm = jnp.einsum("fsij,fsjk->fsik", c["Cb"], Kt)[c["fid"]]        # dipole = -Fm x
         Z = jnp.zeros((n, S, nx + 1, nx + 1))
@@ -241,11 +278,13 @@ class MinimaxProblem:
             x = jnp.einsum("nij,nj->ni", Es[:, :nx, :nx], x) + Es[:, :nx, nx]
             return x, x
         _, X = jax.lax.scan(step, xp, E)                        # steady states at step ends
-        starts = [jnp.concatenate([X[-1:], X[:-1]], 0), X]     # ... and step starts
+        nm = self.n_main              # dipoles and transients: the main fields' systems
+        Xm, Em = X[:, :nm], E[:, :nm]
+        starts = [jnp.concatenate([Xm[-1:], Xm[:-1]], 0), Xm]   # ... and step starts
         for k in range(self.nstarts if self.ntr else 0):
             s0 = k * S // self.nstarts                          # start at step s0 of the orbit
-            Ek = jnp.roll(E, -s0, axis=0)
-            x = jnp.broadcast_to(c["x0"], (n, nx))
+            Ek = jnp.roll(Em, -s0, axis=0)
+            x = jnp.broadcast_to(c["x0"], (nm, nx))
             for _ in range(self.ntr):
                 x_end = x
                 x, Xt = jax.lax.scan(step, x, Ek)
@@ -253,9 +292,9 @@ class MinimaxProblem:
                 starts.append(jnp.roll(jnp.concatenate([x_end[None], Xt[:-1]], 0), s0, axis=0))
                 starts.append(jnp.roll(Xt, s0, axis=0))
         if self.x0_every and self.ntr:   # x0 at every step: the first instant from any start
-            starts.append(jnp.broadcast_to(c["x0"], (S, n, nx)))
-        Xall = jnp.stack(starts)                                # (k, S, n, nx)
-        dip = -jnp.einsum("nsij,ksnj->ksni", Fm, Xall)
+            starts.append(jnp.broadcast_to(c["x0"], (S, nm, nx)))
+        Xall = jnp.stack(starts)                                # (k, S, nm, nx)
+        dip = -jnp.einsum("nsij,ksnj->ksni", Fm[:nm], Xall)
         rho = jnp.max(jnp.abs(jnp.linalg.eigvals(M)), axis=1)
         return X[:, :, :3], dip, rho
 
@@ -265,9 +304,17 @@ class MinimaxProblem:
         jnp = self.jnp
         a_lim, m_lim, n_lim, r_lim = self.limits
         ang, dip, rho = self._quantities(P)
-        nominal = ang[:, ::self.nJ][:, :, jnp.array([0, 2])]   # inertia 0 of every field
-        r = jnp.concatenate([(ang / a_lim).ravel(), (dip / m_lim).ravel(),
-                             (nominal / n_lim).ravel(), rho / r_lim])
+        nm = self.n_main
+        nominal = ang[:, :nm:self.nJ][:, :, jnp.array([0, 2])]   # inertia 0 of every field
+        parts = [(ang[:, :nm] / a_lim).ravel(), (dip / m_lim).ravel(),
+                 (nominal / n_lim).ravel(), rho[:nm] / r_lim]
+        fr, fa = self.family_limits
+        if nm < self.n:
+            if fr is not None:
+                parts.append(rho[nm:] / fr)
+            if fa is not None:
+                parts.append((ang[:, nm:] / fa).ravel())
+        r = jnp.concatenate(parts)
         r2 = r ** 2 + 1e-30
         top = self.jax.lax.stop_gradient(jnp.max(r2))
         return 0.5 * jnp.log(top) + 0.5 / p * jnp.log(jnp.sum((r2 / top) ** p))
@@ -276,22 +323,38 @@ class MinimaxProblem:
         """Jitted ``P -> (objective, gradient)`` at smoothing ``p``."""
         return self.jax.jit(self.jax.value_and_grad(lambda P: self.objective(P, p)))
 
-    def metrics(self, K) -> dict:
-        """Worst cases of a gain K (N, 3, nx) in the internal model (module notes)."""
+    def metrics(self, K, L=None) -> dict:
+        """Worst cases of a gain K (N, 3, nx) (with cross-track corrections L) in the internal
+        model (module notes); the family fields' apart (``"family"``)."""
         ang, dip, rho = (np.asarray(v) for v in self._quantities(self.jnp.asarray(
-            self.parameters(K))))
+            self.parameters(K, L) if self.cross_track else self.parameters(K))))
         amp = np.degrees(np.abs(ang).max(0))                       # (n, 3)
         a_lim, m_lim, n_lim, r_lim = self.limits
-        nominal = amp[::self.nJ]
-        ratio = max(amp.max() / math.degrees(a_lim), float(np.abs(dip).max()) / m_lim,
-                    nominal[:, [0, 2]].max() / math.degrees(n_lim), float(rho.max()) / r_lim)
-        return {"worst_amplitude_deg": amp.max(0).tolist(),
-                "nominal_amplitude_deg": nominal.max(0).tolist(),
-                "peak_dipole_Am2": float(np.abs(dip).max()),
-                "worst_rho": float(rho.max()), "nominal_rho": float(rho[::self.nJ].max()),
-                "per_field_worst_deg": [amp[f * self.nJ:(f + 1) * self.nJ].max(0).tolist()
-                                        for f in range(self.nf)],
-                "worst_ratio": float(ratio)}
+        nm = self.n_main
+        nominal = amp[:nm:self.nJ]
+        ratio = max(amp[:nm].max() / math.degrees(a_lim), float(np.abs(dip).max()) / m_lim,
+                    nominal[:, [0, 2]].max() / math.degrees(n_lim),
+                    float(rho[:nm].max()) / r_lim)
+        out = {"worst_amplitude_deg": amp[:nm].max(0).tolist(),
+               "nominal_amplitude_deg": nominal.max(0).tolist(),
+               "peak_dipole_Am2": float(np.abs(dip).max()),
+               "worst_rho": float(rho[:nm].max()), "nominal_rho": float(rho[:nm:self.nJ].max()),
+               "per_field_worst_deg": [amp[f * self.nJ:(f + 1) * self.nJ].max(0).tolist()
+                                       for f in range(len(self.xi_main))]}
+        if nm < self.n:
+            fr, fa = self.family_limits
+            fam = [slice(nm + f * self.nJ, nm + (f + 1) * self.nJ)
+                   for f in range(len(self.xi_family))]
+            out["family"] = {"xi_deg": list(self.xi_family),
+                             "sigma": self.sigma[len(self.xi_main):].tolist(),
+                             "worst_rho": [float(rho[s].max()) for s in fam],
+                             "worst_amplitude_deg": [amp[s].max(0).tolist() for s in fam]}
+            if fr is not None:
+                ratio = max(ratio, float(rho[nm:].max()) / fr)
+            if fa is not None:
+                ratio = max(ratio, amp[nm:].max() / math.degrees(fa))
+        out["worst_ratio"] = float(ratio)
+        return out
 
 
 def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
@@ -300,7 +363,8 @@ def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
                  steps_per_orbit: int = 576, transient_orbits: int = 1,
                  transient_starts: int = 1, x0_dipole_every_step: bool = False,
                  stages=DEFAULT_STAGES, along=None, along_goals=None,
-                 cross_track: bool = False, progress: bool = True) -> Design:
+                 cross_track: bool = False, family_xi_deg=None, family_goals=None,
+                 progress: bool = True) -> Design:
     """Tune every entry of a periodic gain for the worst case (module notes).
 
     Parameters
@@ -352,6 +416,16 @@ def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
         reference inclination the mission's), from zero; a design that has them keeps tuning
         them. They act along the real field only (``along`` needed): in the problem's dipole
         fields, which must then have the reference inclination, ``sigma = 0``.
+    family_xi_deg : sequence of float, optional
+        Inclinations [deg] of more dipole fields, the **field family** a real field sweeps
+        (e.g. :func:`~robustmag.field_family`'s range): at every inertia their goals are
+        ``family_goals`` only (no dipole, transient or nominal goal). With cross-track
+        corrections they act there (``sigma = cot xi - cot xi0``) and are tuned in the
+        dipole problem too. Needs ``schedule="field"``.
+    family_goals : dict, optional
+        Goals in the family fields (defaults
+        :data:`~robustmag.design.minimax_family.FAMILY_GOALS`): ``rho_limit`` on every
+        spectral radius, ``angle_limit_deg`` on every steady |angle| (None: no such goal).
     progress : bool
         tqdm bar over the iterations (stderr).
 
@@ -417,11 +491,16 @@ def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
                              f"act), got {xi}", "field_xi_deg")
         al["cross_track"] = True
 
+    fam = family_settings(design, family_xi_deg, family_goals)
+    if fam:
+        tr.update(fam)
+        if xt:
+            tr["cross_track_xi_deg"] = xi0
     t0 = time.perf_counter()
     prob = MinimaxProblem(mission, design, inertias=inertias, field_xi_deg=xi,
                           steps_per_orbit=steps, **tr, **limits)
-    before = prob.metrics(K)
-    n_gain = prob.N * 3 * prob.nx
+    before = prob.metrics(K, design.cross_track_gains) if prob.cross_track else prob.metrics(K)
+    n_gain = prob.npar                  # with corrections in the family: [gains, corrections]
     P = np.zeros(n_gain)
     fld_prob = None
     if al is not None:
@@ -458,18 +537,28 @@ def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
         bar.close()
     Kt = prob.gain(P[:n_gain])
     Lt = fld_prob.corrections(P) if xt else None
-    after = prob.metrics(Kt)
-    fine = MinimaxProblem(mission, design, inertias=inertias, field_xi_deg=xi,
-                          steps_per_orbit=2 * prob.S, **tr, **limits).metrics(Kt)
+    if prob.cross_track and not np.allclose(prob.corrections(P), Lt, rtol=1e-12, atol=0.0):
+        raise RuntimeError("tune_minimax: the two internal models read the corrections "
+                           "differently")
+    after = prob.metrics(Kt, Lt) if prob.cross_track else prob.metrics(Kt)
+    fp = MinimaxProblem(mission, design, inertias=inertias, field_xi_deg=xi,
+                        steps_per_orbit=2 * prob.S, **tr, **limits)
+    fine = fp.metrics(Kt, Lt) if prob.cross_track else fp.metrics(Kt)
     change = {"amplitude_deg": float(np.max(np.abs(np.subtract(fine["worst_amplitude_deg"],
                                                                after["worst_amplitude_deg"])))),
               "peak_dipole_Am2": abs(fine["peak_dipole_Am2"] - after["peak_dipole_Am2"]),
               "rho": abs(fine["worst_rho"] - after["worst_rho"])}
+    if fam:
+        change["family_rho"] = float(np.max(np.abs(np.subtract(
+            fine["family"]["worst_rho"], after["family"]["worst_rho"]))))
+        change["family_amplitude_deg"] = float(np.max(np.abs(np.subtract(
+            fine["family"]["worst_amplitude_deg"], after["family"]["worst_amplitude_deg"]))))
     kind = _tuned_kind(design)
     parameters = {"tuned_from": {"kind": design.kind, "label": getattr(design, "label", ""),
                                  "parameters": design.parameters},
                   "field_xi_deg": xi, "inertias": inertias.tolist(), "steps_per_orbit": prob.S,
-                  **tr, "stages": [list(s) for s in stages], **limits}
+                  **{k: v for k, v in tr.items() if k != "cross_track_xi_deg"},
+                  "stages": [list(s) for s in stages], **limits}
     info = {"method": "minimax tuning (goal attainment, L-BFGS, jax gradients)",
             "before": before, "after": after, "stages": history,
             "discretisation_change": change, "certified": False}
