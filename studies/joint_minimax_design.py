@@ -25,8 +25,10 @@ fields").
 
 ``--probe NAME`` runs the runs of one entry of PROBES (not shipped; e.g. ``cross-track``: the
 phase gains and their cross-track corrections tuned from 16 start times along IGRF-14;
-``cross-track-continued``: the same continued for 90 more iterations) from FILE instead of the
-remaining RUNS; their results are in docs/designs.md.
+``cross-track-continued``: the same continued for 90 more iterations; ``family``: the
+cross-track probe's settings with fixed dipoles over the inclinations IGRF-14's orbits sweep in a
+day, ``tune_minimax(family_xi_deg=...)``) from FILE instead of the remaining RUNS; their results
+are in docs/designs.md.
 """
 
 import argparse
@@ -116,6 +118,7 @@ CROSS_TRACK = dict(
                epochs=[5400.0 * k + 5370.0 * ((k * 0.41421356) % 1.0) for k in range(16)]),
     stages=((128, 40),))
 _XT15 = dict(CROSS_TRACK, stages=((128, 15),))
+FAMILY_XI = (85.0, 90.0, 101.5, 107.5)
 _XT95 = dict(_XT15, along=dict(CROSS_TRACK["along"], angle_limit_deg=0.95))
 PROBES = {
     "cross-track": (CROSS_TRACK,),
@@ -128,6 +131,12 @@ PROBES = {
     # (from start times it was not tuned on the continued probe's reached 6-7 deg, where the
     # nonlinear loop leaves the linear model)
     "early-limit": (dict(_XT95, along=dict(_XT95["along"], early_limit_deg=4.0)),),
+    # from the shipped file: the cross-track probe's settings and the field family of a day of
+    # IGRF-14 (fitted inclinations 85.3-107.3 deg) as fixed dipoles, each with rho <= 0.8 (run 7
+    # grows in the fixed dipoles below 90 deg, rho 2.6 at 85.3, where the day's orbits from 11
+    # to 18 h are; the corrections act there, sigma = cot xi - cot xi0)
+    "family": (dict(CROSS_TRACK, family_xi_deg=FAMILY_XI, family_goals=dict(rho_limit=0.8),
+                    stages=((32, 15), (128, 30))),),
 }
 TRANSIENT_STARTS = 192
 START_COUNT = 24                        # start times of the check in IGRF-14 (start_times_s)

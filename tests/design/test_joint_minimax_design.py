@@ -143,3 +143,17 @@ def test_start_time_check_is_what_the_file_records(goce, design, igrf):
     np.testing.assert_allclose(late, p["worst_after_orbit_3_deg"], rtol=1e-9)
     assert max(late) > 1.0                                  # what the docs say: over 1 deg
     assert st["tumbled"] == sum(q["tumbled"] for q in st["per_start"])
+
+
+def test_fixed_dipoles_below_90_deg_grow(goce, design, inertias):
+    # what the docs say of the start-time failures: IGRF-14's orbits sweep effective
+    # inclinations of 85.3-107.3 deg in a day; in the fixed dipoles of the family's ends the
+    # field-phase gain contracts above 90 deg and grows below (measured 2.62 at 85.3 deg, 0.33 at
+    # 107.3, nominal + 32 vertices)
+    from robustmag.model.field import DipoleField
+    from robustmag.model.loop import PeriodicLoop
+    f0 = DipoleField.from_mission(goce)
+    rho = {xi: float(np.max(PeriodicLoop(goce, design, inertias=inertias, field=DipoleField(
+        f0.rate_rad_s, f0.strength_T, xi, f0.eta_deg)).spectral_radius()))
+        for xi in (85.3, 107.3)}
+    assert rho[85.3] > 2.0 and rho[107.3] < 0.5
