@@ -499,7 +499,7 @@ def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
     t0 = time.perf_counter()
     prob = MinimaxProblem(mission, design, inertias=inertias, field_xi_deg=xi,
                           steps_per_orbit=steps, **tr, **limits)
-    before = prob.metrics(K, design.cross_track_gains) if prob.cross_track else prob.metrics(K)
+    before = prob.metrics(K, design.cross_track_gains)   # L read only if the problem has them
     n_gain = prob.npar                  # with corrections in the family: [gains, corrections]
     P = np.zeros(n_gain)
     fld_prob = None
@@ -540,10 +540,9 @@ def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
     if prob.cross_track and not np.allclose(prob.corrections(P), Lt, rtol=1e-12, atol=0.0):
         raise RuntimeError("tune_minimax: the two internal models read the corrections "
                            "differently")
-    after = prob.metrics(Kt, Lt) if prob.cross_track else prob.metrics(Kt)
-    fp = MinimaxProblem(mission, design, inertias=inertias, field_xi_deg=xi,
-                        steps_per_orbit=2 * prob.S, **tr, **limits)
-    fine = fp.metrics(Kt, Lt) if prob.cross_track else fp.metrics(Kt)
+    after = prob.metrics(Kt, Lt)
+    fine = MinimaxProblem(mission, design, inertias=inertias, field_xi_deg=xi,
+                          steps_per_orbit=2 * prob.S, **tr, **limits).metrics(Kt, Lt)
     change = {"amplitude_deg": float(np.max(np.abs(np.subtract(fine["worst_amplitude_deg"],
                                                                after["worst_amplitude_deg"])))),
               "peak_dipole_Am2": abs(fine["peak_dipole_Am2"] - after["peak_dipole_Am2"]),
