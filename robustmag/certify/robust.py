@@ -382,6 +382,7 @@ def certify(mission, design, *, samples: int = 500, seed: int = 0, vertices: boo
               **({} if base.cross_track_gains is None else {
                   "cross_track_gains": base.cross_track_gains.tolist(),
                   "cross_track_xi_deg": base.cross_track_xi_deg}),
+              **({} if base.mirror_xi_deg is None else {"mirror_xi_deg": base.mirror_xi_deg}),
               "samples": int(samples),
               "seed": int(seed), "vertices": bool(vertices), "search": bool(search),
               "search_starts": search_starts, "search_iterations": search_iterations,

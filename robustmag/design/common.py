@@ -72,6 +72,14 @@ class Design:
         result there is the phase gains' own). None: no correction.
     cross_track_xi_deg : float or None
         The reference inclination [deg] of ``sigma`` (with ``cross_track_gains``).
+    mirror_xi_deg : float or None
+        Half-orbit mirror switch of a periodic torque gain (N even): while the field's
+        orbit-averaged effective inclination is below this value [deg] (the cross-track offset
+        against it is positive), the gain of phase ``k + N/2`` acts in place of phase ``k``
+        (:meth:`~robustmag.model.loop.PeriodicLoop.mirrored`). The dipole of inclination
+        ``180 - xi`` is that of ``xi`` half an orbit later with the opposite sign, so a gain made
+        for inclinations above 90 deg, mirrored below 90, acts in a field that crosses 90 deg as
+        it acts in its mirror image. None: no switch.
     """
 
     K: np.ndarray
@@ -89,10 +97,12 @@ class Design:
     slots_per_orbit: int | None = None
     cross_track_gains: np.ndarray | None = None
     cross_track_xi_deg: float | None = None
+    mirror_xi_deg: float | None = None
 
     def __post_init__(self):
         from ..model.loop import (GAIN_INPUTS, GAIN_SCHEDULES, check_cross_track, check_gains,
                                   check_integral, check_slots)
+        from ..model.gains import check_mirror
         integral = check_integral(self.integral)
         object.__setattr__(self, "integral", integral)
         K = check_gains(self.K, "K", 6 + len(integral))
@@ -127,6 +137,8 @@ class Design:
                                    self.gains.shape, self.schedule)
         object.__setattr__(self, "cross_track_gains", L)
         object.__setattr__(self, "cross_track_xi_deg", xi0)
+        object.__setattr__(self, "mirror_xi_deg", check_mirror(
+            self.mirror_xi_deg, self.gains.shape, self.schedule, self.gain_input))
 
     @property
     def gains(self) -> np.ndarray:
@@ -189,6 +201,7 @@ class Design:
             p = f", time table {self.time_span_orbits:g} orbits x {self.phases} slots"
         i = ", integral " + "/".join(self.integral) if self.integral else ""
         c = ", cross-track" if self.cross_track_gains is not None else ""
+        c += f", mirror < {self.mirror_xi_deg:g} deg" if self.mirror_xi_deg is not None else ""
         return f"{self.kind} (q1={q1:g}{v}{p}{f}{c}{g}{i})"
 
     def to_dict(self) -> dict:
@@ -202,7 +215,8 @@ class Design:
                 "integral": list(self.integral), "slots_per_orbit": self.slots_per_orbit,
                 **({} if self.cross_track_gains is None else {
                     "cross_track_gains": arr(self.cross_track_gains),
-                    "cross_track_xi_deg": self.cross_track_xi_deg})}
+                    "cross_track_xi_deg": self.cross_track_xi_deg}),
+                **({} if self.mirror_xi_deg is None else {"mirror_xi_deg": self.mirror_xi_deg})}
 
     @classmethod
     def from_dict(cls, data: dict) -> "Design":
@@ -212,7 +226,7 @@ class Design:
                              "design")
         keys = {"kind", "K", "q", "gamma_bar", "gamma_bar_variant", "inertia_kgm2", "parameters",
                 "info", "mission", "gain_input", "schedule", "integral", "slots_per_orbit",
-                "cross_track_gains", "cross_track_xi_deg", "provenance"}
+                "cross_track_gains", "cross_track_xi_deg", "mirror_xi_deg", "provenance"}
         unknown = set(data) - keys
         if unknown:
             raise InputError(f"design: unknown field(s) {sorted(unknown)}", "design")

@@ -9,8 +9,7 @@ import numpy as np
 from ..errors import InputError
 
 __all__ = ["ANGLE_NAMES", "GAIN_INPUTS", "GAIN_SCHEDULES", "check_cross_track", "check_gains",
-           "check_integral",
-           "check_slots", "residual_dipole"]
+           "check_integral", "check_mirror", "check_slots", "residual_dipole"]
 
 GAIN_INPUTS = ("torque", "dipole")
 GAIN_SCHEDULES = ("orbit", "field", "time")
@@ -128,3 +127,33 @@ def check_cross_track(gains, xi0_deg, shape, schedule):
                          f"deg, got {xi0_deg!r}", "cross_track_xi_deg")
     L.setflags(write=False)
     return L, xi0
+
+
+def check_mirror(xi_deg, shape, schedule, gain_input):
+    """The inclination [deg] below which a periodic gain of shape ``shape`` runs half an orbit
+    shifted (``Design.mirror_xi_deg``), or None: a float in (0, 180) for a torque gain with an
+    even number of orbit- or field-phase phases."""
+    if xi_deg is None:
+        return None
+    if isinstance(xi_deg, bool):
+        xi = float("nan")
+    else:
+        try:
+            xi = float(xi_deg)
+        except (TypeError, ValueError):
+            xi = float("nan")
+    if not 0.0 < xi < 180.0:
+        raise InputError(f"mirror_xi_deg: expected the switching inclination in (0, 180) deg "
+                         f"(or None), got {xi_deg!r}", "mirror_xi_deg")
+    if schedule == "time":
+        raise InputError("mirror_xi_deg: a time-scheduled table is made along one field "
+                         "already; the mirror switch is for periodic phase gains", "mirror_xi_deg")
+    N = int(shape[0])
+    if N < 2 or N % 2:
+        raise InputError(f"mirror_xi_deg: the mirror switch shifts the gain by half an orbit and "
+                         f"needs an even number of phases, got {N}", "mirror_xi_deg")
+    if gain_input != "torque":
+        raise InputError("mirror_xi_deg: the mirror switch is defined for a torque gain (the "
+                         "projection is even in the field); a dipole gain would also change "
+                         f"sign, got gain_input={gain_input!r}", "mirror_xi_deg")
+    return xi

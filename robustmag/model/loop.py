@@ -54,7 +54,7 @@ from .allocation import dipole_command, weighted_projection
 from .dynamics import linear_matrices
 from .field import DipoleField, cross_track_offset, field_phase
 from .gains import (ANGLE_NAMES, GAIN_INPUTS, GAIN_SCHEDULES, check_cross_track, check_gains,
-                    check_integral, check_slots, residual_dipole)
+                    check_integral, check_mirror, check_slots, residual_dipole)
 from .loop_sampled import SampledDataMixin, sample_count, skew
 
 __all__ = ["ANGLE_NAMES", "DEFAULT_METHOD", "DEFAULT_RTOL", "GAIN_INPUTS", "GAIN_SCHEDULES",
@@ -184,6 +184,8 @@ class PeriodicLoop(SampledDataMixin):
         self.cross_track_gains, self.cross_track_xi_deg = check_cross_track(
             getattr(design, "cross_track_gains", None), getattr(design, "cross_track_xi_deg", None),
             K.shape, self.schedule)
+        self.mirror_xi_deg = check_mirror(getattr(design, "mirror_xi_deg", None), K.shape,
+                                          self.schedule, gi)
         self.field = DipoleField.from_mission(mission) if field is None else field
         if not (callable(self.field) and hasattr(self.field, "period_s")):
             raise InputError("field: expected a field model with period_s and __call__(t) -> (..., 3) "
@@ -320,6 +322,8 @@ class PeriodicLoop(SampledDataMixin):
                     f"({self.slots_per_orbit} slots per orbit)")
         if self.cross_track_gains is not None:
             kind += f", cross-track corrections (xi0 = {self.cross_track_xi_deg:g} deg)"
+        if self.mirror_xi_deg is not None:
+            kind += f", half-orbit mirror below {self.mirror_xi_deg:g} deg"
         if self.integral:
             kind += ", integral of " + "/".join(self.integral)
         return (f"PeriodicLoop(mission={self.mission.name!r}, {self.label!r}, {kind}, "
@@ -336,6 +340,7 @@ class PeriodicLoop(SampledDataMixin):
                 "schedule": self.schedule, **span, "integral": list(self.integral),
                 **({} if self.cross_track_gains is None else {
                     "cross_track_xi_deg": self.cross_track_xi_deg}),
+                **({} if self.mirror_xi_deg is None else {"mirror_xi_deg": self.mirror_xi_deg}),
                 "q": self.q.tolist(), "field": fd, "inertias": self.n,
                 "residual_dipole_Am2": self.residual_dipole_Am2.tolist(),
                 "holding_torque": self.include_holding_torque}
@@ -368,7 +373,29 @@ class PeriodicLoop(SampledDataMixin):
         # the next phase
         tol = 1e-9
         k = np.ceil(s - tol) - 1 if right else np.floor(s + tol)
+        return self._mirrored_phase(k, t)
+
+    def _mirrored_phase(self, k, t) -> np.ndarray:
+        """Phase indices ``k`` (of the times ``t``) mod N, shifted by N / 2 where :meth:`mirrored`."""
+        k = np.asarray(k)
+        if self.mirror_xi_deg is not None:
+            k = k + (self.phases // 2) * self.mirrored(t)
         return np.mod(k, self.phases).astype(int)
+
+    def mirrored(self, t) -> np.ndarray:
+        """Whether the half-orbit mirror switch is on at times ``t`` [s] (bool array).
+
+        With ``mirror_xi_deg`` the gain of phase ``k + N/2`` acts in place of phase ``k`` while
+        the field's orbit-averaged cross-track ratio says its effective inclination is below
+        ``mirror_xi_deg`` (:func:`~robustmag.model.field.cross_track_offset` against that
+        inclination > 0). In the dipole of inclination ``180 - xi`` the field is that of ``xi``
+        half an orbit later with the sign changed, ``b(180 - xi, t) = -b(xi, t + T/2)``, and the
+        weighted projection is even in ``b``: the mirrored torque gain makes the loop at ``180 -
+        xi`` the loop at ``xi`` shifted by half an orbit (the same multipliers). Without the
+        switch: all False."""
+        if self.mirror_xi_deg is None:
+            return np.zeros(np.shape(t), dtype=bool)
+        return np.asarray(cross_track_offset(self.field, t, self.mirror_xi_deg)) > 0.0
 
     def gain(self, t, *, phase=None) -> np.ndarray:
         """Gain ``K(t)`` (..., 3, nx) at times t (or at given phase indices; with cross-track
@@ -593,7 +620,7 @@ class PeriodicLoop(SampledDataMixin):
         m = N * sub
         k = np.repeat(np.arange(m), x.size)
         t = (k + (np.tile(x, m) + 1) / 2) * T / m + self.phase_origin_s()
-        F = self.feedback(t, phase=k // sub)
+        F = self.feedback(t, phase=self._mirrored_phase(k // sub, t))
         return np.einsum("m,mij->ij", np.tile(w, m) / (2 * m), F)
 
     def averaged(self, index: int = 0):

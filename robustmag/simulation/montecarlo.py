@@ -491,6 +491,7 @@ def monte_carlo(mission, design, samples: int = 500, orbits: float = 10.0, seed:
               **({} if loop0.cross_track_gains is None else {
                   "cross_track_gains": loop0.cross_track_gains.tolist(),
                   "cross_track_xi_deg": loop0.cross_track_xi_deg}),
+              **({} if loop0.mirror_xi_deg is None else {"mirror_xi_deg": loop0.mirror_xi_deg}),
               "mission": mission.name,
               "mission_digest": mission.digest(),
               "inertia_box": {"center_kgm2": box.center_kgm2.tolist(),

@@ -299,7 +299,10 @@ class SatelliteFamily:
     def design_dict(self) -> dict:
         K = np.asarray(self.loop.gains)
         return {"K": K.tolist(), "q": self.loop.q.tolist(), "gain_input": self.loop.gain_input,
-                "schedule": self.loop.schedule, "label": self.loop.label}
+                "schedule": self.loop.schedule, "label": self.loop.label,
+                **({} if self.loop.mirror_xi_deg is None else {
+                    "mirror_xi_deg": self.loop.mirror_xi_deg,
+                    "mirrored": bool(np.any(self.loop.mirrored(0.0)))})}
 
 
 def _lumped(F, bounds):
