@@ -27,8 +27,9 @@ fields").
 phase gains and their cross-track corrections tuned from 16 start times along IGRF-14;
 ``cross-track-continued``: the same continued for 90 more iterations; ``family``: the
 cross-track probe's settings with fixed dipoles over the inclinations IGRF-14's orbits sweep in a
-day, ``tune_minimax(family_xi_deg=...)``) from FILE instead of the remaining RUNS; their results
-are in docs/designs.md.
+day, ``tune_minimax(family_xi_deg=...)``; ``mirror``: the same without corrections and the gain
+switched to its half-orbit shift in the orbits below 90 deg, ``Design.mirror_xi_deg``) from FILE
+instead of the remaining RUNS; their results are in docs/designs.md.
 """
 
 import argparse
@@ -137,6 +138,12 @@ PROBES = {
     # to 18 h are; the corrections act there, sigma = cot xi - cot xi0)
     "family": (dict(CROSS_TRACK, family_xi_deg=FAMILY_XI, family_goals=dict(rho_limit=0.8),
                     stages=((32, 15), (128, 30))),),
+    # from the shipped file: the half-orbit mirror switch below 90 deg (Design.mirror_xi_deg;
+    # the gain of phase k + N/2 in the orbits whose effective inclination is below 90 deg, the
+    # mirror image of the dipole's) and the cross-track probe's settings without corrections,
+    # in runs of 30, 15 and 40 iterations
+    "mirror": tuple(dict(CROSS_TRACK, cross_track=False, mirror_xi_deg=90.0,
+                         stages=((128, n),)) for n in (30, 15, 40)),
 }
 TRANSIENT_STARTS = 192
 START_COUNT = 24                        # start times of the check in IGRF-14 (start_times_s)
@@ -275,10 +282,13 @@ def main(argv=None):
             d = rm.design_periodic_lqr(m, gain_input="torque", schedule="field", phases=48)
             start, runs, todo = d.label, [], RUNS
         for run in todo:
-            kw = {k: v for k, v in run.items() if k != "along"}
+            kw = {k: v for k, v in run.items() if k not in ("along", "mirror_xi_deg")}
+            if "mirror_xi_deg" in run:               # the structure changes before the run
+                d = replace(d, mirror_xi_deg=run["mirror_xi_deg"])
             d = rm.tune_minimax(m, d, along="igrf", along_goals=run["along"], **kw)
             al = d.info["along"]
             runs.append({**{k: v for k, v in kw.items() if k != "stages"},
+                         **({} if d.mirror_xi_deg is None else {"mirror_xi_deg": d.mirror_xi_deg}),
                          "stages": [list(s) for s in run["stages"]],
                          "along": d.parameters["along"], "after": d.info["after"],
                          "along_internal_jsr": al.get("internal_jsr"),
