@@ -28,8 +28,9 @@ phase gains and their cross-track corrections tuned from 16 start times along IG
 ``cross-track-continued``: the same continued for 90 more iterations; ``family``: the
 cross-track probe's settings with fixed dipoles over the inclinations IGRF-14's orbits sweep in a
 day, ``tune_minimax(family_xi_deg=...)``; ``mirror``: the same without corrections and the gain
-switched to its half-orbit shift in the orbits below 90 deg, ``Design.mirror_xi_deg``) from FILE
-instead of the remaining RUNS; their results are in docs/designs.md.
+switched to its half-orbit shift in the orbits below 90 deg, ``Design.mirror_xi_deg``;
+``mirror-family``, ``mirror-relaxed``: continued from its file with fixed dipoles at 90-91 deg,
+then with the goals along IGRF-14 relaxed) from FILE instead of the remaining RUNS; their results are in docs/designs.md.
 """
 
 import argparse
@@ -121,6 +122,13 @@ CROSS_TRACK = dict(
 _XT15 = dict(CROSS_TRACK, stages=((128, 15),))
 FAMILY_XI = (85.0, 90.0, 101.5, 107.5)
 _XT95 = dict(_XT15, along=dict(CROSS_TRACK["along"], angle_limit_deg=0.95))
+
+
+def _mirror(iterations):
+    """The cross-track probe's settings without corrections, with the mirror switch at 90 deg."""
+    return dict(CROSS_TRACK, cross_track=False, mirror_xi_deg=90.0, stages=((128, iterations),))
+
+
 PROBES = {
     "cross-track": (CROSS_TRACK,),
     # continued (it had stopped at its iteration limit): 45 more iterations in runs of 15, then
@@ -141,9 +149,16 @@ PROBES = {
     # from the shipped file: the half-orbit mirror switch below 90 deg (Design.mirror_xi_deg;
     # the gain of phase k + N/2 in the orbits whose effective inclination is below 90 deg, the
     # mirror image of the dipole's) and the cross-track probe's settings without corrections,
-    # in runs of 30, 15 and 40 iterations
-    "mirror": tuple(dict(CROSS_TRACK, cross_track=False, mirror_xi_deg=90.0,
-                         stages=((128, n),)) for n in (30, 15, 40)),
+    # in runs of 30 and 15 iterations
+    "mirror": tuple(_mirror(n) for n in (30, 15)),
+    # from the mirror probe's file: the fixed dipoles at 90 and 91 deg (where the switched gain
+    # grows, rho 1.08 at 90) as a family with rho <= 0.8
+    "mirror-family": (dict(_mirror(20), family_xi_deg=(90.0, 91.0),
+                           family_goals=dict(rho_limit=0.8)),),
+    # from mirror-family's file: the goals along IGRF-14 relaxed (1.1 deg, one-orbit maps 1.0,
+    # early 6 deg) to see whether the dipole's goals can be met with the switch
+    "mirror-relaxed": (dict(_mirror(25), along=dict(CROSS_TRACK["along"], angle_limit_deg=1.1,
+                                                     orbit_map_limit=1.0, early_limit_deg=6.0)),),
 }
 TRANSIENT_STARTS = 192
 START_COUNT = 24                        # start times of the check in IGRF-14 (start_times_s)
