@@ -163,6 +163,26 @@ def test_cross_track_model_matches_the_package_linear_simulation(cubesat, start,
         mt["worst_amplitude_deg"])
 
 
+def test_mirror_switch_model_matches_the_package_linear_simulation(cubesat, start, inertias):
+    """With the half-orbit mirror switch at 90 deg (on along the cubesat's IGRF-14 orbit for
+    the first 0.75 h, so it switches off within the first epoch's run) the internal model reads
+    the switched phases from the loop: against simulate_linear of the switched design, and
+    different from the plain design's model."""
+    d = replace(start, mirror_xi_deg=90.0)
+    al = _along_settings(cubesat, d, inertias, "igrf", GOALS)
+    mt = _along_problem(cubesat, d, inertias, al).metrics(d.K)
+    late, dip = _simulated(cubesat, d, inertias, GOALS["epochs"])
+    np.testing.assert_allclose(mt["worst_amplitude_deg"], late.max(0), rtol=2e-2)
+    assert mt["peak_dipole_Am2"] == pytest.approx(dip.max(), rel=3e-2)
+    plain = _along_problem(cubesat, start, inertias, al).metrics(start.K)
+    assert abs(plain["peak_dipole_Am2"] - mt["peak_dipole_Am2"]) > 0.05 * mt["peak_dipole_Am2"]
+    # the tuned design keeps the switch
+    t = rm.tune_minimax(cubesat, d, inertias=inertias[:2], transient_orbits=0, steps_per_orbit=240,
+                        stages=((8, 1),), along="igrf", progress=False,
+                        along_goals=dict(GOALS, steps_per_orbit=240), **DIPOLE)
+    assert t.mirror_xi_deg == 90.0 and "mirror" in t.label
+
+
 def test_cross_track_joint_gradient_matches_central_differences(cubesat, start, inertias,
                                                                 directional_derivatives):
     prob, fp = _small_joint_problems(cubesat, start, inertias, cross_track=True)
