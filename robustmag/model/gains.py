@@ -102,6 +102,14 @@ def residual_dipole(mission, value) -> np.ndarray:
     return arr
 
 
+def _as_float(value) -> float:
+    """``float(value)``, or NaN where it is not a number (the callers' range checks refuse it)."""
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return float("nan")
+
+
 def check_cross_track(gains, xi0_deg, shape, schedule):
     """``(L (N, 3, nx) or None, xi0 or None)``: cross-track gain corrections of the phase gains
     of shape ``shape`` and their reference inclination [deg] (both or neither)."""
@@ -118,10 +126,7 @@ def check_cross_track(gains, xi0_deg, shape, schedule):
     if L.shape != tuple(shape):
         raise InputError(f"cross_track_gains: expected one correction per phase gain, shape "
                          f"{tuple(shape)}, got {L.shape}", "cross_track_gains")
-    try:
-        xi0 = float(xi0_deg)
-    except (TypeError, ValueError):
-        xi0 = float("nan")
+    xi0 = _as_float(xi0_deg)
     if not 0.0 < xi0 < 180.0:
         raise InputError(f"cross_track_xi_deg: expected the reference inclination in (0, 180) "
                          f"deg, got {xi0_deg!r}", "cross_track_xi_deg")
@@ -135,13 +140,7 @@ def check_mirror(xi_deg, shape, schedule, gain_input):
     even number of orbit- or field-phase phases."""
     if xi_deg is None:
         return None
-    if isinstance(xi_deg, bool):
-        xi = float("nan")
-    else:
-        try:
-            xi = float(xi_deg)
-        except (TypeError, ValueError):
-            xi = float("nan")
+    xi = float("nan") if isinstance(xi_deg, bool) else _as_float(xi_deg)
     if not 0.0 < xi < 180.0:
         raise InputError(f"mirror_xi_deg: expected the switching inclination in (0, 180) deg "
                          f"(or None), got {xi_deg!r}", "mirror_xi_deg")
