@@ -159,6 +159,12 @@ PROBES = {
     # early 6 deg) to see whether the dipole's goals can be met with the switch
     "mirror-relaxed": (dict(_mirror(25), along=dict(CROSS_TRACK["along"], angle_limit_deg=1.1,
                                                      orbit_map_limit=1.0, early_limit_deg=6.0)),),
+    # from the mirror probe's file: cross-track corrections with the switch (the offset the
+    # mirrored gain reads, |cot 96| - |cot xi| in the dipoles: largest near 90 deg, 0 at 96 and
+    # its mirror 84), so that the orbits near 90 deg get a gain of their own, K_k + 0.105 L_k
+    # at 90, tuned with the rest; the fixed dipoles at 90 and 91 deg with rho <= 0.8, 1 deg
+    "mirror-tent": (dict(_mirror(30), cross_track=True, family_xi_deg=(90.0, 91.0),
+                         family_goals=dict(rho_limit=0.8, angle_limit_deg=1.0)),),
 }
 TRANSIENT_STARTS = 192
 START_COUNT = 24                        # start times of the check in IGRF-14 (start_times_s)

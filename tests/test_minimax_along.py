@@ -183,6 +183,23 @@ def test_mirror_switch_model_matches_the_package_linear_simulation(cubesat, star
     assert t.mirror_xi_deg == 90.0 and "mirror" in t.label
 
 
+def test_switched_corrections_along_igrf_match_the_package_linear_simulation(cubesat, start,
+                                                                           inertias):
+    """Cross-track corrections with the mirror switch (at 95 deg: on for 46 % of the runs'
+    span): the along-field model reads the mirrored offset (``-r - cot xi0`` where on) and
+    phases from the loop, against simulate_linear. Measured: amplitudes to 0.03 % (read with
+    the plain offset the model is 5 % off); the peak dipole to 5 % (with corrections this large
+    the command peaks sharply between the two routes' sample points, 6 % without the switch)."""
+    L = 1.0 * start.K * np.random.default_rng(5).standard_normal(start.K.shape)
+    d = replace(start, mirror_xi_deg=95.0, cross_track_gains=L,
+                cross_track_xi_deg=cubesat.orbit.xi_deg)
+    al = _along_settings(cubesat, d, inertias, "igrf", GOALS)
+    mt = _along_problem(cubesat, d, inertias, al).metrics(d.K, d.cross_track_gains)
+    late, dip = _simulated(cubesat, d, inertias, GOALS["epochs"])
+    np.testing.assert_allclose(mt["worst_amplitude_deg"], late.max(0), rtol=1e-2)
+    assert mt["peak_dipole_Am2"] == pytest.approx(dip.max(), rel=8e-2)
+
+
 def test_cross_track_joint_gradient_matches_central_differences(cubesat, start, inertias,
                                                                 directional_derivatives):
     prob, fp = _small_joint_problems(cubesat, start, inertias, cross_track=True)

@@ -79,6 +79,26 @@ def test_family_fields_match_the_package_loop_and_steady_state(cubesat, correcte
         np.testing.assert_allclose(amp, np.max(ss.amplitude_deg, axis=0), rtol=5e-3)
 
 
+def test_family_of_a_switched_gain_reads_the_mirrored_offset(cubesat, corrected, inertias):
+    """With the half-orbit mirror switch at 90 deg the family fields below 90 deg act through
+    the shifted gains and the mirrored offset ``|cot xi0| - |cot xi|`` (the package loop's):
+    radii against the loop's Floquet multipliers as above (3e-3)."""
+    d = replace(corrected, mirror_xi_deg=90.0)
+    xi0 = cubesat.orbit.xi_deg
+    prob = MinimaxProblem(cubesat, d, inertias=inertias, field_xi_deg=[xi0], steps_per_orbit=960,
+                          transient_orbits=1, family_xi_deg=[88.0, 180.0 - xi0 + 4.0],
+                          family_rho_limit=0.8, cross_track_xi_deg=xi0, **DIPOLE)
+    fam = prob.metrics(d.K, d.cross_track_gains)["family"]
+    f0 = DipoleField.from_mission(cubesat)
+    for xi, rho, sig in zip(fam["xi_deg"], fam["worst_rho"], fam["sigma"]):
+        c = 1 / np.tan(np.radians([xi0, xi]))
+        assert sig == pytest.approx(abs(c[0]) - abs(c[1]), abs=1e-14)
+        lp = PeriodicLoop(cubesat, d, inertias=inertias,
+                          field=DipoleField(f0.rate_rad_s, f0.strength_T, xi, f0.eta_deg))
+        assert lp.mirrored(0.0)
+        assert rho == pytest.approx(float(np.max(lp.spectral_radius())), rel=3e-3)
+
+
 def test_family_leaves_the_main_fields_goals_alone(cubesat, start, inertias):
     """The main field's worst cases are those of the problem without the family, bit for bit;
     the family's own worst ratio counts in ``worst_ratio``."""

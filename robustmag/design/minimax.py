@@ -176,8 +176,9 @@ class MinimaxProblem:
         self.npar = 2 * self.ng if self.cross_track else self.ng
         sig = np.zeros(self.nf)
         if self.cross_track:
-            sig = np.array([cross_track_offset(DipoleField(1.0, 1.0, x), 0.0, self.xi0)
-                            for x in self.xi], dtype=float)
+            sig = np.array([cross_track_offset(DipoleField(1.0, 1.0, x), 0.0, self.xi0,
+                                               design.mirror_xi_deg) for x in self.xi],
+                           dtype=float)
         self.sigma = sig
         self.per = -(-int(steps_per_orbit) // self.N)
         self.S = self.N * self.per

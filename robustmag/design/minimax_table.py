@@ -160,7 +160,7 @@ class TableMinimaxProblem:
         if self.cross_track:
             # the corrections' parameters scaled like the phase gains' (scaled by 1 / rms(sigma)
             # instead, the GOCE probe's L-BFGS stopped early: docs/designs.md)
-            sig = cross_track_offset(self.field, tm, self.xi0)
+            sig = cross_track_offset(self.field, tm, self.xi0, design.mirror_xi_deg)
             self._c.update(L0=j(self.L0), s=j(sig.T), ls=j(self.colscale))
         # one-orbit maps of the windows [i T, (i + 1) T) from the field's epoch (on the grid)
         self.map_orbits = int(map_orbits)
@@ -170,7 +170,8 @@ class TableMinimaxProblem:
             Gw, _, kw = self._input_maps(loop, design, tw)
             self._c.update(wG=j(np.swapaxes(Gw, 0, 1)), wk=j(kw.T))
             if self.cross_track:
-                self._c["ws"] = j(cross_track_offset(self.field, tw, self.xi0).T)
+                self._c["ws"] = j(cross_track_offset(self.field, tw, self.xi0,
+                                                     design.mirror_xi_deg).T)
             self.set_lyapunov(np.broadcast_to(np.eye(self.nx), (self.nJ, self.nx, self.nx)))
 
     @staticmethod

@@ -24,7 +24,7 @@ from ..mission import FIELD_MODELS
 
 __all__ = ["DipoleField", "DipoleFit", "IGRFField", "TabulatedField", "TiltedDipoleField",
            "cross_track_offset", "field_along_orbit", "field_for", "field_orbit", "field_phase",
-           "fit_dipole_parameters", "mission_field"]
+           "fit_dipole_parameters", "mirror_switched", "mission_field"]
 
 #: Quadrature steps per orbit of :func:`cross_track_offset` (trapezoid rule).
 CROSS_TRACK_STEPS = 576
@@ -49,7 +49,7 @@ def field_phase(b) -> np.ndarray:
     return np.mod(np.arctan2(0.5 * b[..., 2], b[..., 0]), 2.0 * np.pi)
 
 
-def cross_track_offset(field, t, xi0_deg: float) -> np.ndarray:
+def cross_track_offset(field, t, xi0_deg: float, mirror_xi_deg=None) -> np.ndarray:
     """The field's cross-track offset ``sigma(t)`` at times ``t`` [s]: the orbit-averaged
     cross-track ratio minus that of a dipole of inclination ``xi0_deg``.
 
@@ -71,7 +71,22 @@ def cross_track_offset(field, t, xi0_deg: float) -> np.ndarray:
         Times [s] of the field's clock.
     xi0_deg : float
         The reference inclination [deg], in (0, 180).
+    mirror_xi_deg : float, optional
+        The offset read by a gain with the half-orbit mirror switch at this inclination
+        (``Design.mirror_xi_deg``): where the switch is on (the ratio ``r`` above
+        ``cot(mirror_xi_deg)``) the gain acts as in the mirror image of the field, whose ratio
+        is ``-r`` (the dipole of ``180 - xi``: ``cot(180 - xi) = -cot xi``), so the offset there
+        is ``-r - cot(xi0)``. With the switch at 90 deg and ``xi0`` above 90 deg the offset is
+        ``|cot xi0| - |r|``: largest in the orbits near 90 deg, 0 at ``xi0`` and at its mirror
+        ``180 - xi0``, the same on both sides of the switch.
     """
+    if mirror_xi_deg is not None:
+        # r - cot(xi0) = s where the switch is off (exactly: 0 in the dipole of xi0), and
+        # -r - cot(xi0) = -s - 2 cot(xi0) where it is on
+        s = cross_track_offset(field, t, xi0_deg)
+        s = np.where(mirror_switched(field, t, mirror_xi_deg),
+                     -s - 2.0 / math.tan(math.radians(xi0_deg)), s)
+        return np.clip(s, -CROSS_TRACK_CLIP, CROSS_TRACK_CLIP)
     t = np.asarray(t, dtype=float)
     c0 = 1.0 / math.tan(math.radians(xi0_deg))
     if isinstance(field, DipoleField):
@@ -93,6 +108,13 @@ def cross_track_offset(field, t, xi0_deg: float) -> np.ndarray:
     a = _cumulative_at(t, g, num, cn) - _cumulative_at(t - T, g, num, cn)
     d = _cumulative_at(t, g, den, cd) - _cumulative_at(t - T, g, den, cd)
     return np.clip(a / d - c0, -CROSS_TRACK_CLIP, CROSS_TRACK_CLIP)
+
+
+def mirror_switched(field, t, mirror_xi_deg: float) -> np.ndarray:
+    """Whether the half-orbit mirror switch at ``mirror_xi_deg`` is on at times ``t`` (bool
+    array): the field's effective inclination below it, :func:`cross_track_offset` against it
+    > 0 (``Design.mirror_xi_deg``, :meth:`~robustmag.model.loop.PeriodicLoop.mirrored`)."""
+    return np.asarray(cross_track_offset(field, t, mirror_xi_deg)) > 0.0
 
 
 def _cumulative_at(t, g, f, cf):

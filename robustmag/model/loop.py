@@ -52,7 +52,7 @@ from ..errors import InputError
 from ..periodic import floquet
 from .allocation import dipole_command, weighted_projection
 from .dynamics import linear_matrices
-from .field import DipoleField, cross_track_offset, field_phase
+from .field import DipoleField, cross_track_offset, field_phase, mirror_switched
 from .gains import (ANGLE_NAMES, GAIN_INPUTS, GAIN_SCHEDULES, check_cross_track, check_gains,
                     check_integral, check_mirror, check_slots, residual_dipole)
 from .loop_sampled import SampledDataMixin, sample_count, skew
@@ -395,7 +395,7 @@ class PeriodicLoop(SampledDataMixin):
         switch: all False."""
         if self.mirror_xi_deg is None:
             return np.zeros(np.shape(t), dtype=bool)
-        return np.asarray(cross_track_offset(self.field, t, self.mirror_xi_deg)) > 0.0
+        return mirror_switched(self.field, t, self.mirror_xi_deg)
 
     def gain(self, t, *, phase=None) -> np.ndarray:
         """Gain ``K(t)`` (..., 3, nx) at times t (or at given phase indices; with cross-track
@@ -411,7 +411,7 @@ class PeriodicLoop(SampledDataMixin):
         (:func:`~robustmag.model.field.cross_track_offset`; zeros without corrections)."""
         if self.cross_track_gains is None:
             return np.zeros(np.shape(t))
-        return cross_track_offset(self.field, t, self.cross_track_xi_deg)
+        return cross_track_offset(self.field, t, self.cross_track_xi_deg, self.mirror_xi_deg)
 
     def feedback(self, t, *, phase=None) -> np.ndarray:
         """``F(t)`` (..., 3, nx) of the control torque ``T_c = -F(t) x`` at times t."""

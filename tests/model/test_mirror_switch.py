@@ -142,3 +142,68 @@ def test_nonlinear_response_in_the_mirror_field(goce, shipped):
     c = simulate_nonlinear(goce, d, field=_dipole(goce, 87.0), **kw)
     np.testing.assert_allclose(a.x, b.x, rtol=0, atol=1e-7 * np.max(np.abs(b.x)))
     assert np.max(np.abs(a.x - c.x)) > 1e-3 * np.max(np.abs(b.x))
+
+
+def _corrected(d, xi0=96.0, scale=0.3, seed=3):
+    """``d`` with random cross-track corrections (``scale`` of each column's mean gain)."""
+    rng = np.random.default_rng(seed)
+    L = scale * rng.standard_normal(d.gains.shape) * np.abs(d.gains).mean(axis=(0, 1))
+    return replace(d, cross_track_gains=L, cross_track_xi_deg=xi0)
+
+
+@pytest.mark.parametrize("xi", [84.0, 86.0, 88.0, 89.0, 90.0, 91.0, 93.0, 96.0, 101.5])
+def test_switched_corrections_read_the_mirrored_offset(goce, xi):
+    """In the dipole of ``xi`` a gain switched at 90 deg reads ``-|cot xi| - cot xi0`` (the
+    offset of the field it acts in, ``xi`` or its mirror ``180 - xi``): ``|cot 96| - |cot xi|``,
+    0 at 96 and 84, largest at 90."""
+    f = _dipole(goce, xi)
+    s = cross_track_offset(f, 0.0, 96.0, 90.0)
+    c = 1.0 / np.tan(np.radians([96.0, xi]))
+    assert float(s) == pytest.approx(abs(c[0]) - abs(c[1]), abs=1e-15)
+    if xi > 90.0:           # off: the plain offset, bit for bit (0 in the reference dipole)
+        assert float(s) == float(cross_track_offset(f, 0.0, 96.0))
+
+
+def test_corrected_switched_loop_matches_the_mirror_field(goce, shipped):
+    """With corrections the switched loop at 88 deg is the plain corrected loop at 92 deg
+    (continuous and 1 s sampled-data radii, linear response); corrections read with the plain
+    offset (cot 88 - cot 96, twice the mirrored one) would give another loop."""
+    d = _corrected(replace(shipped, schedule="orbit"))
+    dm = replace(d, mirror_xi_deg=90.0)
+    V = goce.spacecraft.inertia_box.vertices()[[0, 5, 17]]
+    a = rm.PeriodicLoop(goce, dm, field=_dipole(goce, 88.0), inertias=V)
+    b = rm.PeriodicLoop(goce, d, field=_dipole(goce, 92.0), inertias=V)
+    np.testing.assert_allclose(a.cross_track(0.0), b.cross_track(0.0), rtol=1e-12)
+    np.testing.assert_allclose(a.spectral_radius(), b.spectral_radius(), rtol=1e-6)
+    np.testing.assert_allclose(a.spectral_radius(sample_time_s=1.0),
+                               b.spectral_radius(sample_time_s=1.0), rtol=1e-6)
+    # the same corrections read with the plain offset (cot 88 - cot 96 = 2 x the mirrored
+    # one, as 2 L with the mirrored offset) act otherwise
+    wrong = replace(dm, cross_track_gains=2.0 * d.cross_track_gains)
+    T = goce.orbit.period_s
+    kw = dict(orbits=1.0, residual_dipole_Am2=0.0, inertia=V[1], steps_per_orbit=960,
+              output_per_orbit=96)
+    ra = simulate_linear(goce, dm, field=_dipole(goce, 88.0), **kw)
+    rb = simulate_linear(goce, d, field=_dipole(goce, 92.0), t0_s=T / 2, **kw)
+    np.testing.assert_allclose(ra.x, rb.x, rtol=0, atol=1e-9 * np.max(np.abs(rb.x)))
+    rw = simulate_linear(goce, wrong, field=_dipole(goce, 88.0), **kw)
+    assert np.max(np.abs(rw.x - rb.x)) > 1e-3 * np.max(np.abs(rb.x))
+
+
+def test_real_field_corrections_with_the_switch(shipped):
+    """Along IGRF-14 the switched gain's offset is ``-|r| - cot xi0`` with ``r`` the field's
+    cross-track ratio (the offset against 90 deg): the same on both sides of the switch, so
+    the corrected gain does not jump where the switch does."""
+    m = rm.load_mission("goce", field="igrf")
+    fld = field_for(m)
+    d = replace(_corrected(shipped), mirror_xi_deg=90.0)
+    lp = rm.PeriodicLoop(m, d, field=fld)
+    t = np.arange(0.0, 86400.0, 300.0)
+    r = cross_track_offset(fld, t, 90.0)
+    s = lp.cross_track(t)
+    np.testing.assert_allclose(s, -np.abs(r) + abs(1.0 / np.tan(np.radians(96.0))),
+                               rtol=0, atol=1e-12)
+    k = lp.phase_index(t)
+    np.testing.assert_allclose(lp.gain(t), d.gains[k] + s[:, None, None] * d.cross_track_gains[k],
+                               rtol=1e-14, atol=0)
+    assert 0 < lp.mirrored(t).sum() < t.size
