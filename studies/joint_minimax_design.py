@@ -30,7 +30,10 @@ cross-track probe's settings with fixed dipoles over the inclinations IGRF-14's 
 day, ``tune_minimax(family_xi_deg=...)``; ``mirror``: the same without corrections and the gain
 switched to its half-orbit shift in the orbits below 90 deg, ``Design.mirror_xi_deg``;
 ``mirror-family``, ``mirror-relaxed``: continued from its file with fixed dipoles at 90-91 deg,
-then with the goals along IGRF-14 relaxed) from FILE instead of the remaining RUNS; their results are in docs/designs.md.
+then with the goals along IGRF-14 relaxed; ``mirror-tent`` (then ``mirror-tent-continued``):
+from the mirror file with cross-track corrections read with the switch, a gain of their own for
+the orbits near 90 deg) from FILE instead of the remaining RUNS; their results are in
+docs/designs.md.
 """
 
 import argparse
@@ -165,6 +168,10 @@ PROBES = {
     # at 90, tuned with the rest; the fixed dipoles at 90 and 91 deg with rho <= 0.8, 1 deg
     "mirror-tent": (dict(_mirror(30), cross_track=True, family_xi_deg=(90.0, 91.0),
                          family_goals=dict(rho_limit=0.8, angle_limit_deg=1.0)),),
+    # from mirror-tent's file: the fixed dipoles' goals loosened to rho <= 1 (mirror-tent ended
+    # with its binding ratio there, rho 1.07 at 90 deg, while the day's JSR was 0.84), 30 more
+    "mirror-tent-continued": (dict(_mirror(30), cross_track=True, family_xi_deg=(90.0, 91.0),
+                                   family_goals=dict(rho_limit=1.0)),),
 }
 TRANSIENT_STARTS = 192
 START_COUNT = 24                        # start times of the check in IGRF-14 (start_times_s)
