@@ -69,7 +69,8 @@ class Design:
         phase ``k`` at time t is ``K_k + sigma(t) L_k``, ``sigma`` the orbit-averaged cross-track
         field ratio minus that of the dipole of inclination ``cross_track_xi_deg``
         (:func:`~robustmag.model.field.cross_track_offset`; 0 in that dipole, so that every
-        result there is the phase gains' own). None: no correction.
+        result there is the phase gains' own; with ``mirror_xi_deg``, where the switch is on,
+        the offset of the mirror image the switched gain acts in). None: no correction.
     cross_track_xi_deg : float or None
         The reference inclination [deg] of ``sigma`` (with ``cross_track_gains``).
     mirror_xi_deg : float or None

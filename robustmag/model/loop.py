@@ -408,7 +408,8 @@ class PeriodicLoop(SampledDataMixin):
 
     def cross_track(self, t) -> np.ndarray:
         """The field's cross-track offset ``sigma(t)`` read by the gain's corrections
-        (:func:`~robustmag.model.field.cross_track_offset`; zeros without corrections)."""
+        (:func:`~robustmag.model.field.cross_track_offset`; with the mirror switch the offset of
+        the mirror image where the switch is on; zeros without corrections)."""
         if self.cross_track_gains is None:
             return np.zeros(np.shape(t))
         return cross_track_offset(self.field, t, self.cross_track_xi_deg, self.mirror_xi_deg)
