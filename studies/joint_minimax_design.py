@@ -32,7 +32,8 @@ switched to its half-orbit shift in the orbits below 90 deg, ``Design.mirror_xi_
 ``mirror-family``, ``mirror-relaxed``: continued from its file with fixed dipoles at 90-91 deg,
 then with the goals along IGRF-14 relaxed; ``mirror-tent`` (then ``mirror-tent-continued``):
 from the mirror file with cross-track corrections read with the switch, a gain of their own for
-the orbits near 90 deg) from FILE instead of the remaining RUNS; their results are in
+the orbits near 90 deg; ``two-sided``: continued with corrections of their own on each side
+of the reference inclination) from FILE instead of the remaining RUNS; their results are in
 docs/designs.md.
 """
 
@@ -172,6 +173,12 @@ PROBES = {
     # with its binding ratio there, rho 1.07 at 90 deg, while the day's JSR was 0.84), 30 more
     "mirror-tent-continued": (dict(_mirror(30), cross_track=True, family_xi_deg=(90.0, 91.0),
                                    family_goals=dict(rho_limit=1.0)),),
+    # from the continued probe's file: corrections of their own on each side of the reference
+    # (Design.cross_track_gains_negative, from Ln = L: the same gain at the start), the same
+    # goals and iterations as mirror-tent-continued (the fixed dipoles above 96 deg, where the
+    # offset is negative, had rho 0.12-0.30; at 90 deg, positive offset, 1.005)
+    "two-sided": (dict(_mirror(30), cross_track="two-sided", family_xi_deg=(90.0, 91.0),
+                       family_goals=dict(rho_limit=1.0)),),
 }
 TRANSIENT_STARTS = 192
 START_COUNT = 24                        # start times of the check in IGRF-14 (start_times_s)

@@ -200,6 +200,65 @@ def test_switched_corrections_along_igrf_match_the_package_linear_simulation(cub
     assert mt["peak_dipole_Am2"] == pytest.approx(dip.max(), rel=8e-2)
 
 
+def test_two_sided_corrections_along_igrf_match_the_package_linear_simulation(cubesat, start,
+                                                                              inertias):
+    """Corrections of their own where the offset is negative (45 % of the runs' span): the
+    along-field model composes ``K_k + sigma L_k`` or ``K_k + sigma Ln_k`` by the offset's sign,
+    against simulate_linear of the design (as above, 1e-2 / 8e-2; measured 0.15 % / 6 %); read
+    with Ln = L (one side) the model is 6 % off in yaw."""
+    rng = np.random.default_rng(11)
+    L, Ln = (3.0 * start.K * rng.standard_normal(start.K.shape) for _ in range(2))
+    d = replace(start, cross_track_gains=L, cross_track_gains_negative=Ln,
+                cross_track_xi_deg=cubesat.orbit.xi_deg)
+    al = _along_settings(cubesat, d, inertias, "igrf", GOALS)
+    fp = _along_problem(cubesat, d, inertias, al)
+    assert fp.sides == 2 and fp.npar == 3 * fp.npar_gain
+    mt = fp.metrics(d.K, L, Ln)
+    late, dip = _simulated(cubesat, d, inertias, GOALS["epochs"])
+    np.testing.assert_allclose(mt["worst_amplitude_deg"], late.max(0), rtol=1e-2)
+    assert mt["peak_dipole_Am2"] == pytest.approx(dip.max(), rel=8e-2)
+    one = fp.metrics(d.K, L, L)["worst_amplitude_deg"]
+    assert np.max(np.abs(np.subtract(one, late.max(0))) / late.max(0)) > 3e-2
+
+
+def test_two_sided_joint_gradient_matches_central_differences(cubesat, start, inertias,
+                                                              directional_derivatives):
+    prob, fp = _small_joint_problems(cubesat, start, inertias, cross_track="two-sided")
+    n = prob.N * 3 * prob.nx
+    assert fp.npar == 3 * n
+    f = _joint_value_and_grad(prob, fp, 8.0, n)
+    P, gv, fd = directional_derivatives(f, 3 * n, 3)
+    assert gv == pytest.approx(fd, rel=1e-5, abs=1e-9)
+
+
+def test_two_sided_tuning_continues_the_one_sided_design(cubesat, start, inertias):
+    """From one-sided corrections the two-sided tuning starts at the same gain (Ln = L: the same
+    ratios before), returns corrections of their own on each side, recorded along IGRF-14 as
+    the package's simulation gives them; tuning the result again keeps both sides."""
+    d1 = replace(start, cross_track_gains=0.5 * start.gains,
+                 cross_track_xi_deg=cubesat.orbit.xi_deg)
+    kw = dict(inertias=inertias, transient_orbits=0, steps_per_orbit=240, stages=((8, 6),),
+              along="igrf", along_goals=dict(GOALS, steps_per_orbit=480), progress=False,
+              **DIPOLE)
+    one = rm.tune_minimax(cubesat, d1, **dict(kw, stages=((8, 0),)))
+    d = rm.tune_minimax(cubesat, d1, cross_track="two-sided", **kw)
+    al = d.info["along"]
+    assert al["before"]["worst_ratio"] == pytest.approx(
+        one.info["along"]["before"]["worst_ratio"], rel=1e-12)
+    assert al["after"]["worst_ratio"] < al["before"]["worst_ratio"]
+    assert d.parameters["along"]["cross_track"] == "two-sided"
+    Ln = d.cross_track_gains_negative
+    assert Ln.shape == d.K.shape and np.max(np.abs(Ln - d.cross_track_gains)) > 0
+    late, _ = _simulated(cubesat, d, inertias, GOALS["epochs"])
+    np.testing.assert_allclose(al["after"]["worst_amplitude_deg"], late.max(0), rtol=3e-2)
+    d2 = rm.tune_minimax(cubesat, d, **dict(kw, stages=((8, 1),)))
+    assert d2.cross_track_gains_negative is not None
+    assert d2.info["along"]["before"]["worst_ratio"] == pytest.approx(al["after"]["worst_ratio"],
+                                                                      rel=1e-9)
+    with pytest.raises(InputError, match="cross_track: expected one of"):
+        rm.tune_minimax(cubesat, d1, cross_track="both", **kw)
+
+
 def test_cross_track_joint_gradient_matches_central_differences(cubesat, start, inertias,
                                                                 directional_derivatives):
     prob, fp = _small_joint_problems(cubesat, start, inertias, cross_track=True)

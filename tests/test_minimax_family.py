@@ -79,6 +79,30 @@ def test_family_fields_match_the_package_loop_and_steady_state(cubesat, correcte
         np.testing.assert_allclose(amp, np.max(ss.amplitude_deg, axis=0), rtol=5e-3)
 
 
+def test_family_with_two_sided_corrections_reads_each_side(cubesat, corrected, inertias):
+    """Corrections of their own where sigma < 0 (the family field 9 deg above the reference):
+    the family's radii against the loop's Floquet multipliers (3e-3) on both sides; the field
+    below the reference (sigma > 0) is the one-sided design's."""
+    Ln = 0.3 * corrected.K * np.random.default_rng(2).standard_normal(corrected.K.shape)
+    d = replace(corrected, cross_track_gains_negative=Ln)
+    xi0 = cubesat.orbit.xi_deg
+    prob = _problem(cubesat, d, inertias, cross_track_xi_deg=xi0, cross_track_sides=2)
+    assert prob.npar == 3 * prob.ng
+    fam = prob.metrics(d.K, d.cross_track_gains, Ln)["family"]
+    one = _problem(cubesat, corrected, inertias, cross_track_xi_deg=xi0).metrics(
+        corrected.K, corrected.cross_track_gains)["family"]
+    f0 = DipoleField.from_mission(cubesat)
+    for i, (xi, rho, sig) in enumerate(zip(fam["xi_deg"], fam["worst_rho"], fam["sigma"])):
+        lp = PeriodicLoop(cubesat, d, inertias=inertias,
+                          field=DipoleField(f0.rate_rad_s, f0.strength_T, xi, f0.eta_deg))
+        assert rho == pytest.approx(float(np.max(lp.spectral_radius())), rel=3e-3)
+        if sig > 0:
+            assert rho == pytest.approx(one["worst_rho"][i], rel=1e-12)
+        else:
+            assert abs(rho - one["worst_rho"][i]) > 0.02 * rho
+    assert min(fam["sigma"]) < 0 < max(fam["sigma"])
+
+
 def test_family_of_a_switched_gain_reads_the_mirrored_offset(cubesat, corrected, inertias):
     """With the half-orbit mirror switch at 90 deg the family fields below 90 deg act through
     the shifted gains and the mirrored offset ``|cot xi0| - |cot xi|`` (the package loop's):

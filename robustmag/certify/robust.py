@@ -171,7 +171,10 @@ def _verdict(rho, err, error_ratio):
 def _inputs_hash(mission, loop, extra) -> str:
     text = json.dumps({"mission": mission.to_dict(), "loop": loop.describe(),
                        "gains": loop.gains.tolist(), **({} if loop.cross_track_gains is None else {
-                           "cross_track_gains": loop.cross_track_gains.tolist()}), **extra},
+                           "cross_track_gains": loop.cross_track_gains.tolist()}),
+                       **({} if loop.cross_track_gains_negative is None else {
+                           "cross_track_gains_negative":
+                               loop.cross_track_gains_negative.tolist()}), **extra},
                       sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
@@ -379,9 +382,7 @@ def certify(mission, design, *, samples: int = 500, seed: int = 0, vertices: boo
     inputs = {"mission": mission.name, "mission_digest": mission.digest(), "design": base.label,
               "design_K": (base.gains[0] if base.phases == 1 else base.gains).tolist(),
               "q": base.q.tolist(), "gain_input": base.gain_input, "gain_phases": base.phases,
-              **({} if base.cross_track_gains is None else {
-                  "cross_track_gains": base.cross_track_gains.tolist(),
-                  "cross_track_xi_deg": base.cross_track_xi_deg}),
+              **base.corrections_record(),
               **({} if base.mirror_xi_deg is None else {"mirror_xi_deg": base.mirror_xi_deg}),
               "samples": int(samples),
               "seed": int(seed), "vertices": bool(vertices), "search": bool(search),

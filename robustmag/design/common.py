@@ -73,6 +73,11 @@ class Design:
         the offset of the mirror image the switched gain acts in). None: no correction.
     cross_track_xi_deg : float or None
         The reference inclination [deg] of ``sigma`` (with ``cross_track_gains``).
+    cross_track_gains_negative : ndarray (N, 3, nx) or None
+        Corrections ``Ln_k`` of their own where ``sigma(t) < 0`` (the gain ``K_k + sigma(t)
+        Ln_k`` there, ``K_k + sigma(t) L_k`` where ``sigma >= 0``: continuous at ``sigma = 0``),
+        a correction on each side of the reference inclination. None: ``cross_track_gains`` on
+        both sides (a correction linear in ``sigma``).
     mirror_xi_deg : float or None
         Half-orbit mirror switch of a periodic torque gain (N even): while the field's
         orbit-averaged effective inclination is below this value [deg] (the cross-track offset
@@ -98,12 +103,13 @@ class Design:
     slots_per_orbit: int | None = None
     cross_track_gains: np.ndarray | None = None
     cross_track_xi_deg: float | None = None
+    cross_track_gains_negative: np.ndarray | None = None
     mirror_xi_deg: float | None = None
 
     def __post_init__(self):
         from ..model.loop import (GAIN_INPUTS, GAIN_SCHEDULES, check_cross_track, check_gains,
                                   check_integral, check_slots)
-        from ..model.gains import check_mirror
+        from ..model.gains import check_cross_track_negative, check_mirror
         integral = check_integral(self.integral)
         object.__setattr__(self, "integral", integral)
         K = check_gains(self.K, "K", 6 + len(integral))
@@ -138,6 +144,8 @@ class Design:
                                    self.gains.shape, self.schedule)
         object.__setattr__(self, "cross_track_gains", L)
         object.__setattr__(self, "cross_track_xi_deg", xi0)
+        object.__setattr__(self, "cross_track_gains_negative", check_cross_track_negative(
+            self.cross_track_gains_negative, L))
         object.__setattr__(self, "mirror_xi_deg", check_mirror(
             self.mirror_xi_deg, self.gains.shape, self.schedule, self.gain_input))
 
@@ -202,6 +210,7 @@ class Design:
             p = f", time table {self.time_span_orbits:g} orbits x {self.phases} slots"
         i = ", integral " + "/".join(self.integral) if self.integral else ""
         c = ", cross-track" if self.cross_track_gains is not None else ""
+        c += " (two-sided)" if self.cross_track_gains_negative is not None else ""
         c += f", mirror < {self.mirror_xi_deg:g} deg" if self.mirror_xi_deg is not None else ""
         return f"{self.kind} (q1={q1:g}{v}{p}{f}{c}{g}{i})"
 
@@ -217,6 +226,8 @@ class Design:
                 **({} if self.cross_track_gains is None else {
                     "cross_track_gains": arr(self.cross_track_gains),
                     "cross_track_xi_deg": self.cross_track_xi_deg}),
+                **({} if self.cross_track_gains_negative is None else {
+                    "cross_track_gains_negative": arr(self.cross_track_gains_negative)}),
                 **({} if self.mirror_xi_deg is None else {"mirror_xi_deg": self.mirror_xi_deg})}
 
     @classmethod
@@ -227,7 +238,8 @@ class Design:
                              "design")
         keys = {"kind", "K", "q", "gamma_bar", "gamma_bar_variant", "inertia_kgm2", "parameters",
                 "info", "mission", "gain_input", "schedule", "integral", "slots_per_orbit",
-                "cross_track_gains", "cross_track_xi_deg", "mirror_xi_deg", "provenance"}
+                "cross_track_gains", "cross_track_xi_deg", "cross_track_gains_negative",
+                "mirror_xi_deg", "provenance"}
         unknown = set(data) - keys
         if unknown:
             raise InputError(f"design: unknown field(s) {sorted(unknown)}", "design")

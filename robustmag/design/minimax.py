@@ -60,7 +60,8 @@ from ..model.allocation import weighted_projection
 from ..model.field import DipoleField, cross_track_offset
 from ..model.loop import PeriodicLoop, skew
 from .common import Design
-from .minimax_family import family_settings
+from .minimax_family import (correction_sides, corrections_parameters, family_settings,
+                             initial_corrections, side_offsets)
 
 #: Default smoothing stages ``(p, iterations)`` of the max.
 DEFAULT_STAGES = ((16, 100), (64, 100))
@@ -156,7 +157,7 @@ class MinimaxProblem:
                  dipole_limit_Am2, nominal_limit_deg, rho_limit, steps_per_orbit,
                  transient_orbits, transient_starts=1, x0_dipole_every_step=False,
                  family_xi_deg=(), family_rho_limit=None, family_angle_limit_deg=None,
-                 cross_track_xi_deg=None):
+                 cross_track_xi_deg=None, cross_track_sides=1):
         jax, jnp = _jax()
         self.jax, self.jnp = jax, jnp
         self.mission, self.design = mission, design
@@ -173,7 +174,8 @@ class MinimaxProblem:
         self.cross_track = cross_track_xi_deg is not None
         self.xi0 = None if cross_track_xi_deg is None else float(cross_track_xi_deg)
         self.ng = self.N * 3 * self.nx
-        self.npar = 2 * self.ng if self.cross_track else self.ng
+        self.sides = int(cross_track_sides) if self.cross_track else 0
+        self.npar = (1 + self.sides) * self.ng
         sig = np.zeros(self.nf)
         if self.cross_track:
             sig = np.array([cross_track_offset(DipoleField(1.0, 1.0, x), 0.0, self.xi0,
@@ -222,12 +224,10 @@ class MinimaxProblem:
         j = jnp.asarray
         self._c = dict(A=j(A), B=j(B), G=j(np.stack(G)), Cb=j(np.stack(Cb)),
                        kidx=j(np.stack(kidx)), fid=j(self.fid), bw=j(np.concatenate(bw, 0) / sc),
-                       K0=j(self.K0), cs=j(self.colscale), x0=j(x0 / sc), sig=j(sig))
-        if self.cross_track:
-            L0 = (np.zeros_like(self.K0) if design.cross_track_gains is None
-                  else np.asarray(design.cross_track_gains, dtype=float) * sc)
-            self.L0 = L0
-            self._c["L0"] = j(L0)
+                       K0=j(self.K0), cs=j(self.colscale), x0=j(x0 / sc))
+        if self.cross_track:          # corrections (sides, N, 3, nx), offsets (sides, nf)
+            self.L0 = initial_corrections(design, self.sides, self.K0.shape, sc)
+            self._c.update(L0=j(self.L0), sig=j(side_offsets(sig, self.sides)))
 
     # ------------------------------------------------------------------ internal model
     def gain(self, P) -> np.ndarray:
@@ -235,19 +235,19 @@ class MinimaxProblem:
         P = np.asarray(P, dtype=float)[:self.ng].reshape(self.N, 3, self.nx)
         return (self.K0 + P * self.colscale) / self.scale
 
-    def corrections(self, P) -> np.ndarray:
-        """The cross-track corrections (N, 3, nx) in physical units of the parameters P."""
-        P = np.asarray(P, dtype=float)[self.ng:].reshape(self.N, 3, self.nx)
-        return (self.L0 + P * self.colscale) / self.scale
+    def corrections(self, P, side: int = 0) -> np.ndarray:
+        """The cross-track corrections (N, 3, nx) in physical units of the parameters P (side
+        1: those where ``sigma < 0``, with two sides)."""
+        P = np.asarray(P, dtype=float)[self.ng:].reshape(self.L0.shape)
+        return (self.L0[side] + P[side] * self.colscale) / self.scale
 
-    def parameters(self, K, L=None) -> np.ndarray:
-        """Inverse of :meth:`gain` (with cross-track corrections: of both)."""
+    def parameters(self, K, L=None, Ln=None) -> np.ndarray:
+        """Inverse of :meth:`gain` (with cross-track corrections: of all)."""
         p = ((np.asarray(K, dtype=float) * self.scale - self.K0) / self.colscale).ravel()
         if not self.cross_track:
             return p
-        dL = (np.zeros_like(self.K0) if L is None
-              else np.asarray(L, dtype=float) * self.scale - self.L0)
-        return np.concatenate([p, (dL / self.colscale).ravel()])
+        return np.concatenate([p, corrections_parameters(L, Ln, self.L0, self.scale,
+                                                         self.colscale)])
 
     def _quantities(self, P):
         jax, jnp, c = self.jax, self.jnp, self._c
@@ -255,8 +255,8 @@ class MinimaxProblem:
         K = c["K0"] + P[:self.ng].reshape(self.N, 3, nx) * c["cs"]
         Kt = K[c["kidx"]]                                       # (nf, S, 3, nx)
         if self.cross_track:
-            L = c["L0"] + P[self.ng:].reshape(self.N, 3, nx) * c["cs"]
-            Kt = Kt + c["sig"][:, None, None, None] * L[c["kidx"]]
+            L = c["L0"] + P[self.ng:].reshape(self.L0.shape) * c["cs"]
+            Kt = Kt + jnp.einsum("af,afsij->fsij", c["sig"], L[:, c["kidx"]])
         F = jnp.einsum("fsij,fsjk->fsik", c["G"], Kt)[c["fid"]]          # torque = -F x
         Fm = jnp.einsum("fsij,fsjk->fsik", c["Cb"], Kt)[c["fid"]]        # dipole = -Fm x
         Z = jnp.zeros((n, S, nx + 1, nx + 1))
@@ -324,11 +324,11 @@ class MinimaxProblem:
         """Jitted ``P -> (objective, gradient)`` at smoothing ``p``."""
         return self.jax.jit(self.jax.value_and_grad(lambda P: self.objective(P, p)))
 
-    def metrics(self, K, L=None) -> dict:
-        """Worst cases of a gain K (N, 3, nx) (with cross-track corrections L) in the internal
-        model (module notes); the family fields' apart (``"family"``)."""
+    def metrics(self, K, L=None, Ln=None) -> dict:
+        """Worst cases of a gain K (N, 3, nx) (with cross-track corrections L, and Ln where
+        ``sigma < 0``) in the internal model (module notes); the family fields' apart."""
         ang, dip, rho = (np.asarray(v) for v in self._quantities(self.jnp.asarray(
-            self.parameters(K, L) if self.cross_track else self.parameters(K))))
+            self.parameters(K, L, Ln) if self.cross_track else self.parameters(K))))
         amp = np.degrees(np.abs(ang).max(0))                       # (n, 3)
         a_lim, m_lim, n_lim, r_lim = self.limits
         nm = self.n_main
@@ -364,7 +364,7 @@ def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
                  steps_per_orbit: int = 576, transient_orbits: int = 1,
                  transient_starts: int = 1, x0_dipole_every_step: bool = False,
                  stages=DEFAULT_STAGES, along=None, along_goals=None,
-                 cross_track: bool = False, family_xi_deg=None, family_goals=None,
+                 cross_track=False, family_xi_deg=None, family_goals=None,
                  progress: bool = True) -> Design:
     """Tune every entry of a periodic gain for the worst case (module notes).
 
@@ -411,11 +411,13 @@ def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
         maps of ``map_days`` days along the field (as in
         :func:`~robustmag.tune_minimax_table`, each stage's metric the common quadratic
         Lyapunov function of every inertia's maps at the stage's start; None: no such goal).
-    cross_track : bool
+    cross_track : {False, True, "two-sided"}
         Also tune cross-track corrections ``L_k`` of the phase gains (``Design.cross_track_gains``,
         the gain ``K_k + sigma(t) L_k``; :func:`~robustmag.model.field.cross_track_offset`,
         reference inclination the mission's), from zero; a design that has them keeps tuning
-        them. They act along the real field only (``along`` needed): in the problem's dipole
+        them. ``"two-sided"``: also corrections of their own where ``sigma < 0``
+        (``Design.cross_track_gains_negative``), from the one-sided ones (the same gain).
+        They act along the real field only (``along`` needed): in the problem's dipole
         fields, which must then have the reference inclination, ``sigma = 0``.
     family_xi_deg : sequence of float, optional
         Inclinations [deg] of more dipole fields, the **field family** a real field sweeps
@@ -478,7 +480,8 @@ def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
 
     al = None if along is None else _along_settings(mission, design, inertias, along,
                                                      along_goals)
-    xt = validate.boolean(cross_track, "cross_track") or design.cross_track_gains is not None
+    sides = correction_sides(design, cross_track)
+    xt = sides > 0
     if xt:
         if al is None:
             raise InputError("cross_track: the corrections act only along a real field (in the "
@@ -490,23 +493,24 @@ def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
             raise InputError(f"field_xi_deg: with cross-track corrections the dipole fields must "
                              f"have their reference inclination {xi0:g} deg (where they do not "
                              f"act), got {xi}", "field_xi_deg")
-        al["cross_track"] = True
+        al["cross_track"] = True if sides == 1 else "two-sided"
 
     fam = family_settings(design, family_xi_deg, family_goals)
     if fam:
         tr.update(fam)
         if xt:
-            tr["cross_track_xi_deg"] = xi0
+            tr.update(cross_track_xi_deg=xi0, cross_track_sides=sides)
     t0 = time.perf_counter()
     prob = MinimaxProblem(mission, design, inertias=inertias, field_xi_deg=xi,
                           steps_per_orbit=steps, **tr, **limits)
-    before = prob.metrics(K, design.cross_track_gains)   # L read only if the problem has them
+    Lc0 = (design.cross_track_gains, design.cross_track_gains_negative)
+    before = prob.metrics(K, *Lc0)                       # L read only if the problem has them
     n_gain = prob.npar                  # with corrections in the family: [gains, corrections]
     P = np.zeros(n_gain)
     fld_prob = None
     if al is not None:
         fld_prob = _along_problem(mission, design, inertias[al["inertias"]], al, maps=True)
-        along_before = fld_prob.metrics(K, design.cross_track_gains)
+        along_before = fld_prob.metrics(K, *Lc0)
         P = np.zeros(fld_prob.npar)              # with corrections: [phase gains, corrections]
         jsr = []
         # one parameter vector: both problems scale the gain in the same way
@@ -537,13 +541,15 @@ def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
     if bar is not None:
         bar.close()
     Kt = prob.gain(P[:n_gain])
-    Lt = fld_prob.corrections(P) if xt else None
-    if prob.cross_track and not np.allclose(prob.corrections(P), Lt, rtol=1e-12, atol=0.0):
+    Lc = ((fld_prob.corrections(P), fld_prob.corrections(P, 1) if sides == 2 else None)
+          if xt else (None, None))
+    if prob.cross_track and not all(np.allclose(prob.corrections(P, i), Lc[i], rtol=1e-12, atol=0)
+                                    for i in range(sides)):
         raise RuntimeError("tune_minimax: the two internal models read the corrections "
                            "differently")
-    after = prob.metrics(Kt, Lt)
+    after = prob.metrics(Kt, *Lc)
     fine = MinimaxProblem(mission, design, inertias=inertias, field_xi_deg=xi,
-                          steps_per_orbit=2 * prob.S, **tr, **limits).metrics(Kt, Lt)
+                          steps_per_orbit=2 * prob.S, **tr, **limits).metrics(Kt, *Lc)
     change = {"amplitude_deg": float(np.max(np.abs(np.subtract(fine["worst_amplitude_deg"],
                                                                after["worst_amplitude_deg"])))),
               "peak_dipole_Am2": abs(fine["peak_dipole_Am2"] - after["peak_dipole_Am2"]),
@@ -557,7 +563,8 @@ def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
     parameters = {"tuned_from": {"kind": design.kind, "label": getattr(design, "label", ""),
                                  "parameters": design.parameters},
                   "field_xi_deg": xi, "inertias": inertias.tolist(), "steps_per_orbit": prob.S,
-                  **{k: v for k, v in tr.items() if k != "cross_track_xi_deg"},
+                  **{k: v for k, v in tr.items()
+                     if k not in ("cross_track_xi_deg", "cross_track_sides")},
                   "stages": [list(s) for s in stages], **limits}
     info = {"method": "minimax tuning (goal attainment, L-BFGS, jax gradients)",
             "before": before, "after": after, "stages": history,
@@ -565,7 +572,7 @@ def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
     if al is not None:
         parameters["along"] = {k: v for k, v in al.items() if k != "field_object"}
         info["along"] = _along_results(mission, design, inertias, al, fld_prob, along_before,
-                                       Kt, Lt)
+                                       Kt, Lc)
         if al["map_orbits"]:
             from .minimax_table import _lyapunov
             info["along"]["internal_jsr"] = {
@@ -573,7 +580,8 @@ def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
                 "note": "bounds on the internal model's one-orbit maps (Taylor steps) at the "
                         "problem's inertias, not a certificate: use joint_spectral_radius"}
     info["seconds"] = time.perf_counter() - t0
-    extra = {} if not xt else {"cross_track_gains": Lt, "cross_track_xi_deg": xi0}
+    extra = {} if not xt else {"cross_track_gains": Lc[0], "cross_track_xi_deg": xi0,
+                               "cross_track_gains_negative": Lc[1]}
     return replace(design, K=Kt, kind=kind, parameters=parameters, info=info, **extra)
 
 
@@ -678,15 +686,15 @@ def _joint_value_and_grad(prob, fld_prob, p, n_gain=None):
     return jax.jit(jax.value_and_grad(f))
 
 
-def _along_results(mission, design, inertias, al, fld_prob, before, Kt, Lt=None) -> dict:
+def _along_results(mission, design, inertias, al, fld_prob, before, Kt, Lc=(None, None)) -> dict:
     """Worst cases of the responses along the field: before/after at the problem's inertias,
-    after at all inertias, and their change with twice the steps."""
-    after = fld_prob.metrics(Kt, Lt)
+    after at all inertias, and their change with twice the steps (``Lc``: the corrections)."""
+    after = fld_prob.metrics(Kt, *Lc)
     out = {"before": before, "after": after}
     if len(al["inertias"]) < len(inertias):
-        out["after_all_inertias"] = _along_problem(mission, design, inertias, al).metrics(Kt, Lt)
+        out["after_all_inertias"] = _along_problem(mission, design, inertias, al).metrics(Kt, *Lc)
     fine = _along_problem(mission, design, inertias[al["inertias"]], al,
-                          steps=2 * fld_prob.steps_per_orbit).metrics(Kt, Lt)
+                          steps=2 * fld_prob.steps_per_orbit).metrics(Kt, *Lc)
     out["discretisation_change"] = {
         "amplitude_deg": float(np.max(np.abs(np.subtract(fine["worst_amplitude_deg"],
                                                          after["worst_amplitude_deg"])))),

@@ -57,3 +57,46 @@ def family_settings(design, family_xi_deg, family_goals) -> dict:
                          "angle_limit_deg), got none", "family_goals")
     return {"family_xi_deg": fx, "family_rho_limit": lim["rho_limit"],
             "family_angle_limit_deg": lim["angle_limit_deg"]}
+
+
+#: ``tune_minimax(cross_track=...)``'s values besides the booleans.
+CROSS_TRACK_MODES = (False, True, "two-sided")
+
+
+def correction_sides(design, cross_track) -> int:
+    """Sides of the cross-track corrections to tune: 0 (none), 1 (``L_k``, linear in
+    ``sigma``) or 2 (``L_k`` where ``sigma >= 0`` and ``Ln_k`` where ``sigma < 0``:
+    ``cross_track="two-sided"``, or a design that has both). A design's corrections keep being
+    tuned; one-sided corrections become two-sided, from ``Ln_k = L_k`` (the same gain)."""
+    if not any(cross_track is v for v in CROSS_TRACK_MODES) and cross_track != "two-sided":
+        raise InputError(f"cross_track: expected one of {list(CROSS_TRACK_MODES)}, got "
+                         f"{cross_track!r}", "cross_track")
+    if cross_track == "two-sided" or design.cross_track_gains_negative is not None:
+        return 2
+    return int(bool(cross_track) or design.cross_track_gains is not None)
+
+
+def side_offsets(s, sides: int) -> np.ndarray:
+    """The offsets (sides, ...) the corrections multiply: ``sigma`` (one side), or
+    ``(max(sigma, 0), min(sigma, 0))``."""
+    s = np.asarray(s, dtype=float)
+    return s[None] if sides == 1 else np.stack([np.maximum(s, 0.0), np.minimum(s, 0.0)])
+
+
+def initial_corrections(design, sides: int, shape, scale) -> np.ndarray:
+    """The design's corrections (sides, N, 3, nx) on the scaled state (zeros without; the
+    side ``sigma < 0`` of one-sided corrections: ``L_k``)."""
+    L = design.cross_track_gains
+    if L is None:
+        return np.zeros((sides, *shape))
+    Ln = L if design.cross_track_gains_negative is None else design.cross_track_gains_negative
+    return np.stack([L, Ln][:sides]).astype(float) * scale
+
+
+def corrections_parameters(L, Ln, L0, scale, colscale) -> np.ndarray:
+    """Parameters of the corrections ``L`` and ``Ln`` (physical units; None: the start's
+    ``L0`` (sides, N, 3, nx), ``Ln`` None with two sides: ``L``) in a problem's scaling."""
+    if L is None:
+        return np.zeros(L0.size)
+    Ls = [L, L if Ln is None else Ln][:L0.shape[0]]
+    return ((np.asarray(Ls, dtype=float) * scale - L0) / colscale).ravel()

@@ -65,6 +65,7 @@ from ..model.field import cross_track_offset, field_for
 from ..model.loop import PeriodicLoop, skew
 from .common import Design
 from .minimax import _count, _inertias, _jax, _lbfgs, _positive, _stages, _tuned_kind
+from .minimax_family import correction_sides, initial_corrections, side_offsets
 
 #: Default smoothing stages ``(p, iterations)`` of the max.
 DEFAULT_STAGES = ((16, 80),)
@@ -125,7 +126,8 @@ class TableMinimaxProblem:
         tm = ends - 0.5 * hs                                                # step midpoints
         G, Cb, kidx = self._input_maps(loop, design, tm)
         # cross-track corrections K_k + sigma(t) L_k (tuned with the phase gains)
-        self.cross_track = bool(cross_track) or design.cross_track_gains is not None
+        self.sides = correction_sides(design, cross_track)
+        self.cross_track = self.sides > 0
         self.xi0 = (design.cross_track_xi_deg if design.cross_track_gains is not None
                     else mission.orbit.xi_deg)
         w = loop.disturbance_torque(tm.ravel()).reshape(self.nJ, self.ne, self.S, 3)
@@ -143,10 +145,8 @@ class TableMinimaxProblem:
             if design.schedule == "time":
                 raise InputError("cross_track: corrections are for periodic phase gains, not a "
                                  "time table", "cross_track")
-            L0 = (np.zeros_like(self.K0) if design.cross_track_gains is None
-                  else np.asarray(design.cross_track_gains, dtype=float) * sc)
-            self.L0 = L0
-            self.npar = 2 * self.npar_gain
+            self.L0 = initial_corrections(design, self.sides, self.K0.shape, sc)
+            self.npar = (1 + self.sides) * self.npar_gain
         x0 = np.zeros(self.nx)
         x0[:6] = mission.x0
         self.limits = (math.radians(angle_limit_deg), math.radians(early_limit_deg),
@@ -160,8 +160,10 @@ class TableMinimaxProblem:
         if self.cross_track:
             # the corrections' parameters scaled like the phase gains' (scaled by 1 / rms(sigma)
             # instead, the GOCE probe's L-BFGS stopped early: docs/designs.md)
+            # offsets (sides, S, ne) of the corrections (sides, M, 3, nx)
             sig = cross_track_offset(self.field, tm, self.xi0, design.mirror_xi_deg)
-            self._c.update(L0=j(self.L0), s=j(sig.T), ls=j(self.colscale))
+            self._c.update(L0=j(self.L0), s=j(side_offsets(sig.T, self.sides)),
+                           ls=j(self.colscale))
         # one-orbit maps of the windows [i T, (i + 1) T) from the field's epoch (on the grid)
         self.map_orbits = int(map_orbits)
         self.map_limit = None if map_limit is None else float(map_limit)
@@ -170,8 +172,8 @@ class TableMinimaxProblem:
             Gw, _, kw = self._input_maps(loop, design, tw)
             self._c.update(wG=j(np.swapaxes(Gw, 0, 1)), wk=j(kw.T))
             if self.cross_track:
-                self._c["ws"] = j(cross_track_offset(self.field, tw, self.xi0,
-                                                     design.mirror_xi_deg).T)
+                self._c["ws"] = j(side_offsets(cross_track_offset(
+                    self.field, tw, self.xi0, design.mirror_xi_deg).T, self.sides))
             self.set_lyapunov(np.broadcast_to(np.eye(self.nx), (self.nJ, self.nx, self.nx)))
 
     @staticmethod
@@ -203,7 +205,7 @@ class TableMinimaxProblem:
         c, nx = self._c, self.nx
         if self.cross_track:
             return (self._gain_table(P[:self.npar_gain]),
-                    c["L0"] + P[self.npar_gain:].reshape(self.M, 3, nx) * c["ls"])
+                    c["L0"] + P[self.npar_gain:].reshape(self.sides, self.M, 3, nx) * c["ls"])
         return self._gain_table(P)
 
     def _gain_table(self, P):
@@ -218,16 +220,21 @@ class TableMinimaxProblem:
         P = self.jnp.asarray(P, dtype=float)[:self.npar_gain]
         return np.asarray(self._gain_table(P)) / self.scale
 
-    def corrections(self, P) -> np.ndarray:
-        """The cross-track corrections (M, 3, nx) in physical units of the parameters P."""
-        return np.asarray(self._table(self.jnp.asarray(P, dtype=float))[1]) / self.scale
+    def corrections(self, P, side: int = 0) -> np.ndarray:
+        """The cross-track corrections (M, 3, nx) in physical units of the parameters P (side
+        1: those where ``sigma < 0``, with two sides)."""
+        return np.asarray(self._table(self.jnp.asarray(P, dtype=float))[1][side]) / self.scale
 
     @staticmethod
     def _at(K, kidx, s):
         """Gains (..., 3, nx) of the slots ``kidx``: ``K[kidx]``, or with corrections
-        ``K[kidx] + s L[kidx]`` for a pair ``K = (table, L)``."""
+        ``K[kidx] + sum_a s_a L_a[kidx]`` for a pair ``K = (table, L (sides, M, 3, nx))`` and
+        the offsets ``s`` (sides, ...)."""
         if isinstance(K, tuple):
-            return K[0][kidx] + s[..., None, None] * K[1][kidx]
+            out = K[0][kidx]
+            for a in range(K[1].shape[0]):
+                out = out + s[a][..., None, None] * K[1][a][kidx]
+            return out
         return K[kidx]
 
     # ------------------------------------------------------------------ internal model
@@ -309,16 +316,18 @@ class TableMinimaxProblem:
         """Worst cases of the table of the parameters P (module notes)."""
         return self._metrics(self._quantities(self.jnp.asarray(P, dtype=float)))
 
-    def metrics(self, K, L=None) -> dict:
+    def metrics(self, K, L=None, Ln=None) -> dict:
         """Worst cases of any table K (M, 3, nx) [physical units] in the internal model (with
-        cross-track corrections: and the corrections L, default none)."""
+        cross-track corrections: and the corrections L, default none, and with two sides Ln
+        where ``sigma < 0``, default L)."""
         K = np.asarray(K, dtype=float)
         if K.shape != self.K0.shape:
             raise InputError(f"K: expected a table of shape {self.K0.shape}, got {K.shape}", "K")
         Ks = self.jnp.asarray(K * self.scale)
         if self.cross_track:
             L = np.zeros_like(K) if L is None else np.asarray(L, dtype=float)
-            Ks = (Ks, self.jnp.asarray(L * self.scale))
+            Ls = np.stack([L, L if Ln is None else np.asarray(Ln, dtype=float)][:self.sides])
+            Ks = (Ks, self.jnp.asarray(Ls * self.scale))
         return self._metrics((*self._response(Ks),
                               self._map_norms(Ks) if self.map_orbits else None))
 

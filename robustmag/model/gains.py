@@ -8,8 +8,9 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["ANGLE_NAMES", "GAIN_INPUTS", "GAIN_SCHEDULES", "check_cross_track", "check_gains",
-           "check_integral", "check_mirror", "check_slots", "residual_dipole"]
+__all__ = ["ANGLE_NAMES", "GAIN_INPUTS", "GAIN_SCHEDULES", "check_cross_track",
+           "check_cross_track_negative", "check_gains", "check_integral", "check_mirror",
+           "check_slots", "residual_dipole"]
 
 GAIN_INPUTS = ("torque", "dipole")
 GAIN_SCHEDULES = ("orbit", "field", "time")
@@ -132,6 +133,23 @@ def check_cross_track(gains, xi0_deg, shape, schedule):
                          f"deg, got {xi0_deg!r}", "cross_track_xi_deg")
     L.setflags(write=False)
     return L, xi0
+
+
+def check_cross_track_negative(gains, corrections):
+    """``Ln (N, 3, nx)`` or None: the corrections of the phase gains where the cross-track
+    offset is negative, beside ``corrections`` (``check_cross_track``'s ``L``, needed)."""
+    if gains is None:
+        return None
+    if corrections is None:
+        raise InputError("cross_track_gains_negative: given without cross_track_gains (the "
+                         "corrections where the offset is positive, and the reference "
+                         "inclination cross_track_xi_deg)", "cross_track_gains_negative")
+    Ln = check_gains(gains, "cross_track_gains_negative", corrections.shape[-1])
+    if Ln.shape != corrections.shape:
+        raise InputError(f"cross_track_gains_negative: expected the shape of cross_track_gains "
+                         f"{corrections.shape}, got {Ln.shape}", "cross_track_gains_negative")
+    Ln.setflags(write=False)
+    return Ln
 
 
 def check_mirror(xi_deg, shape, schedule, gain_input):

@@ -53,8 +53,9 @@ from ..periodic import floquet
 from .allocation import dipole_command, weighted_projection
 from .dynamics import linear_matrices
 from .field import DipoleField, cross_track_offset, field_phase, mirror_switched
-from .gains import (ANGLE_NAMES, GAIN_INPUTS, GAIN_SCHEDULES, check_cross_track, check_gains,
-                    check_integral, check_mirror, check_slots, residual_dipole)
+from .gains import (ANGLE_NAMES, GAIN_INPUTS, GAIN_SCHEDULES, check_cross_track,
+                    check_cross_track_negative, check_gains, check_integral, check_mirror,
+                    check_slots, residual_dipole)
 from .loop_sampled import SampledDataMixin, sample_count, skew
 
 __all__ = ["ANGLE_NAMES", "DEFAULT_METHOD", "DEFAULT_RTOL", "GAIN_INPUTS", "GAIN_SCHEDULES",
@@ -184,6 +185,8 @@ class PeriodicLoop(SampledDataMixin):
         self.cross_track_gains, self.cross_track_xi_deg = check_cross_track(
             getattr(design, "cross_track_gains", None), getattr(design, "cross_track_xi_deg", None),
             K.shape, self.schedule)
+        self.cross_track_gains_negative = check_cross_track_negative(
+            getattr(design, "cross_track_gains_negative", None), self.cross_track_gains)
         self.mirror_xi_deg = check_mirror(getattr(design, "mirror_xi_deg", None), K.shape,
                                           self.schedule, gi)
         self.field = DipoleField.from_mission(mission) if field is None else field
@@ -322,6 +325,8 @@ class PeriodicLoop(SampledDataMixin):
                     f"({self.slots_per_orbit} slots per orbit)")
         if self.cross_track_gains is not None:
             kind += f", cross-track corrections (xi0 = {self.cross_track_xi_deg:g} deg)"
+            if self.cross_track_gains_negative is not None:
+                kind += " of their own on each side"
         if self.mirror_xi_deg is not None:
             kind += f", half-orbit mirror below {self.mirror_xi_deg:g} deg"
         if self.integral:
@@ -339,7 +344,8 @@ class PeriodicLoop(SampledDataMixin):
         return {"design": self.label, "phases": self.phases, "gain_input": self.gain_input,
                 "schedule": self.schedule, **span, "integral": list(self.integral),
                 **({} if self.cross_track_gains is None else {
-                    "cross_track_xi_deg": self.cross_track_xi_deg}),
+                    "cross_track_xi_deg": self.cross_track_xi_deg,
+                    "cross_track_sides": 1 if self.cross_track_gains_negative is None else 2}),
                 **({} if self.mirror_xi_deg is None else {"mirror_xi_deg": self.mirror_xi_deg}),
                 "q": self.q.tolist(), "field": fd, "inertias": self.n,
                 "residual_dipole_Am2": self.residual_dipole_Am2.tolist(),
@@ -399,12 +405,25 @@ class PeriodicLoop(SampledDataMixin):
 
     def gain(self, t, *, phase=None) -> np.ndarray:
         """Gain ``K(t)`` (..., 3, nx) at times t (or at given phase indices; with cross-track
-        corrections ``K_k + sigma(t) L_k``, :meth:`cross_track`)."""
+        corrections ``K_k + sigma(t) L_k``, :meth:`cross_track`; with corrections of their own
+        where ``sigma < 0``, ``K_k + sigma(t) Ln_k`` there)."""
         k = self.phase_index(t) if phase is None else np.asarray(phase)
         if self.cross_track_gains is None:
             return self.gains[k]
         s = self.cross_track(t)
-        return self.gains[k] + s[..., None, None] * self.cross_track_gains[k]
+        L = self.cross_track_gains[k]
+        if self.cross_track_gains_negative is not None:
+            L = np.where((s < 0)[..., None, None], self.cross_track_gains_negative[k], L)
+        return self.gains[k] + s[..., None, None] * L
+
+    def corrections_record(self) -> dict:
+        """The cross-track corrections as results record them (``{}`` without corrections)."""
+        if self.cross_track_gains is None:
+            return {}
+        Ln = self.cross_track_gains_negative
+        return {"cross_track_gains": self.cross_track_gains.tolist(),
+                "cross_track_xi_deg": self.cross_track_xi_deg,
+                **({} if Ln is None else {"cross_track_gains_negative": Ln.tolist()})}
 
     def cross_track(self, t) -> np.ndarray:
         """The field's cross-track offset ``sigma(t)`` read by the gain's corrections

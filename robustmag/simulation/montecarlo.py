@@ -488,9 +488,7 @@ def monte_carlo(mission, design, samples: int = 500, orbits: float = 10.0, seed:
               "K": np.asarray(getattr(design, "K", gains)).tolist(), "gain_input": gain_input,
               "gain_phases": int(gains.shape[0]), "q": np.asarray(q).tolist(),
               "integral": list(loop0.integral),
-              **({} if loop0.cross_track_gains is None else {
-                  "cross_track_gains": loop0.cross_track_gains.tolist(),
-                  "cross_track_xi_deg": loop0.cross_track_xi_deg}),
+              **loop0.corrections_record(),
               **({} if loop0.mirror_xi_deg is None else {"mirror_xi_deg": loop0.mirror_xi_deg}),
               "mission": mission.name,
               "mission_digest": mission.digest(),
