@@ -179,6 +179,12 @@ PROBES = {
     # offset is negative, had rho 0.12-0.30; at 90 deg, positive offset, 1.005)
     "two-sided": (dict(_mirror(30), cross_track="two-sided", family_xi_deg=(90.0, 91.0),
                        family_goals=dict(rho_limit=1.0)),),
+    # the same with the fixed dipoles near 90 deg at rho <= 0.8 (the continued probe's worst
+    # start time, 13 h, starts where the effective inclination is 90 deg and stays in 85-90
+    # deg for 6 h; in the fixed dipole of 90 deg the loop has a real multiplier 1.01)
+    "two-sided-family": (dict(_mirror(30), cross_track="two-sided",
+                              family_xi_deg=(90.0, 90.5, 91.0),
+                              family_goals=dict(rho_limit=0.8)),),
 }
 TRANSIENT_STARTS = 192
 START_COUNT = 24                        # start times of the check in IGRF-14 (start_times_s)
