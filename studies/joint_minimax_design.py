@@ -33,7 +33,8 @@ switched to its half-orbit shift in the orbits below 90 deg, ``Design.mirror_xi_
 then with the goals along IGRF-14 relaxed; ``mirror-tent`` (then ``mirror-tent-continued``):
 from the mirror file with cross-track corrections read with the switch, a gain of their own for
 the orbits near 90 deg; ``two-sided``: continued with corrections of their own on each side
-of the reference inclination) from FILE instead of the remaining RUNS; their results are in
+of the reference inclination, ``two-sided-family`` the same with the fixed dipoles at 90-91 deg
+at rho <= 0.8) from FILE instead of the remaining RUNS; their results are in
 docs/designs.md.
 """
 
