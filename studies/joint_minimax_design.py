@@ -35,7 +35,7 @@ from the mirror file with cross-track corrections read with the switch, a gain o
 the orbits near 90 deg; ``two-sided``: continued with corrections of their own on each side
 of the reference inclination, ``two-sided-family`` the same with the fixed dipoles at 90-91 deg
 at rho <= 0.8) from FILE instead of the remaining RUNS; their results are in
-docs/designs.md.
+docs/designs.md, the ``mirror`` and ``mirror-tent`` files in studies/probes/ to resume from.
 """
 
 import argparse
