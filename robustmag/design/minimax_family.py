@@ -68,7 +68,7 @@ def correction_sides(design, cross_track) -> int:
     ``sigma``) or 2 (``L_k`` where ``sigma >= 0`` and ``Ln_k`` where ``sigma < 0``:
     ``cross_track="two-sided"``, or a design that has both). A design's corrections keep being
     tuned; one-sided corrections become two-sided, from ``Ln_k = L_k`` (the same gain)."""
-    if not any(cross_track is v for v in CROSS_TRACK_MODES) and cross_track != "two-sided":
+    if not (cross_track is False or cross_track is True or cross_track == "two-sided"):
         raise InputError(f"cross_track: expected one of {list(CROSS_TRACK_MODES)}, got "
                          f"{cross_track!r}", "cross_track")
     if cross_track == "two-sided" or design.cross_track_gains_negative is not None:
