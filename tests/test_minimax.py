@@ -139,13 +139,29 @@ def test_x0_dipole_at_every_step_matches_the_loop_control(goce, start, inertias)
         rm.tune_minimax(goce, start, x0_dipole_every_step=1, progress=False)
 
 
-def test_a_stage_that_ends_on_a_non_finite_objective_warns():
+def test_a_stage_backs_off_a_non_finite_objective():
+    import warnings
+
     import jax.numpy as jnp
     from robustmag.design.minimax import _lbfgs
 
     def vg(x):             # a quadratic with its minimum at 0, undefined below 0.5
         v = jnp.where(x[0] < 0.5, jnp.nan, x[0] ** 2)
         return v, jnp.array([2.0 * x[0]])
-    with pytest.warns(RuntimeWarning, match="non-finite objective"):
+    # the first step (to 0) is out of the finite range: the line search backs off into it
+    # and the stage goes on towards its edge instead of stopping there
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
         res = _lbfgs(vg, jnp, np.array([1.0]), 20, None, "left the finite range")
+    assert 0.5 <= res.x[0] < 0.75 and res.fun == pytest.approx(res.x[0] ** 2)
+
+
+def test_a_stage_that_ends_on_a_non_finite_objective_warns():
+    import jax.numpy as jnp
+    from robustmag.design.minimax import _lbfgs
+
+    def vg(x):             # undefined at the start and around it
+        return jnp.where(x[0] < 0.5, jnp.nan, x[0] ** 2), jnp.array([2.0 * x[0]])
+    with pytest.warns(RuntimeWarning, match="non-finite objective"):
+        res = _lbfgs(vg, jnp, np.array([0.2]), 20, None, "left the finite range")
     assert np.isfinite(res.x).all()

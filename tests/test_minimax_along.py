@@ -275,7 +275,7 @@ def test_tuning_with_cross_track_corrections(cubesat, start, inertias):
     d = rm.tune_minimax(cubesat, start, cross_track=True, **kw)
     assert d.cross_track_gains.shape == d.K.shape and np.any(d.cross_track_gains != 0)
     assert d.cross_track_xi_deg == cubesat.orbit.xi_deg
-    assert d.parameters["along"]["cross_track"] is True
+    assert d.parameters["along"]["cross_track"] is True and d.parameters["correction_scale"] == 1
     al = d.info["along"]
     assert al["after"]["worst_ratio"] < al["before"]["worst_ratio"]
     # the recorded responses are the corrected design's, by the package's simulation
@@ -298,3 +298,59 @@ def test_cross_track_needs_a_real_field_and_the_reference_dipole(cubesat, start)
     with pytest.raises(InputError, match="reference inclination"):
         rm.tune_minimax(cubesat, start, cross_track=True, along="igrf",
                         field_xi_deg=[80.0, cubesat.orbit.xi_deg], progress=False)
+
+
+def test_correction_scale_changes_only_the_corrections_parameters(cubesat, start, inertias):
+    """``correction_scale`` s: the corrections' parameters in units s times the phase gains',
+    the same model of the same (K, L): the value at (P_K, P_L / s) is the value at (P_K, P_L)
+    of the unscaled problem, its L-gradient s times that one's (the chain rule)."""
+    prob, fp1 = _small_joint_problems(cubesat, start, inertias, cross_track=True)
+    al = _along_settings(cubesat, start, inertias[:2], "igrf", dict(GOALS, orbits=2.0,
+                                                                      steps_per_orbit=120))
+    al["cross_track"] = True
+    s = 7.5
+    fps = _along_problem(cubesat, start, inertias[:2], al, correction_scale=s)
+    n = prob.N * 3 * prob.nx
+    P = 0.02 * np.random.default_rng(3).standard_normal(2 * n)
+    Ps = np.concatenate([P[:n], P[n:] / s])
+    f1 = _joint_value_and_grad(prob, fp1, 8.0, n)
+    fs = _joint_value_and_grad(prob, fps, 8.0, n)
+    (v1, g1), (vs, gs) = f1(P), fs(Ps)
+    assert float(vs) == pytest.approx(float(v1), rel=1e-12)
+    np.testing.assert_allclose(np.asarray(gs[:n]), np.asarray(g1[:n]), rtol=1e-9, atol=1e-14)
+    np.testing.assert_allclose(np.asarray(gs[n:]), s * np.asarray(g1[n:]), rtol=1e-9,
+                               atol=1e-14)
+    np.testing.assert_allclose(fps.corrections(Ps), fp1.corrections(P), rtol=1e-12)
+    # the dipole problem's corrections (a family field) read the same scale both ways
+    xi0 = cubesat.orbit.xi_deg
+    fam = MinimaxProblem(cubesat, start, inertias=inertias[:2], field_xi_deg=[xi0],
+                         steps_per_orbit=120, transient_orbits=0, family_xi_deg=(xi0 - 6.0,),
+                         family_rho_limit=0.8, cross_track_xi_deg=xi0, correction_scale=s,
+                         **DIPOLE)
+    L = 0.3 * start.gains
+    Pf = fam.parameters(start.K, L)
+    np.testing.assert_allclose(fam.corrections(Pf), L, rtol=1e-12, atol=1e-15)
+    unscaled = MinimaxProblem(cubesat, start, inertias=inertias[:2], field_xi_deg=[xi0],
+                              steps_per_orbit=120, transient_orbits=0,
+                              family_xi_deg=(xi0 - 6.0,), family_rho_limit=0.8,
+                              cross_track_xi_deg=xi0, **DIPOLE)
+    np.testing.assert_allclose(Pf[fam.ng:] * s, unscaled.parameters(start.K, L)[fam.ng:],
+                               rtol=1e-12, atol=1e-12)
+    assert float(fam.objective(fam.jnp.asarray(Pf), 8.0)) == pytest.approx(
+        float(unscaled.objective(unscaled.jnp.asarray(unscaled.parameters(start.K, L)), 8.0)),
+        rel=1e-12)
+
+
+def test_tuning_records_the_correction_scale_and_refuses_bad_ones(cubesat, start, inertias):
+    kw = dict(inertias=inertias, transient_orbits=0, steps_per_orbit=240, stages=((8, 3),),
+              along="igrf", along_goals=dict(GOALS, steps_per_orbit=480), progress=False,
+              **DIPOLE)
+    d = rm.tune_minimax(cubesat, start, cross_track=True, correction_scale=4.0, **kw)
+    assert d.parameters["correction_scale"] == 4.0 and np.any(d.cross_track_gains != 0)
+    al = d.info["along"]
+    assert al["after"]["worst_ratio"] < al["before"]["worst_ratio"]
+    for bad in (0.0, -1.0, float("nan"), "big"):
+        with pytest.raises(InputError, match="correction_scale: expected a positive number"):
+            rm.tune_minimax(cubesat, start, cross_track=True, correction_scale=bad, **kw)
+    with pytest.raises(InputError, match="correction_scale: scales the cross-track"):
+        rm.tune_minimax(cubesat, start, correction_scale=4.0, **kw)

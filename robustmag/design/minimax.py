@@ -62,6 +62,7 @@ from ..model.loop import PeriodicLoop, skew
 from .common import Design
 from .minimax_family import (correction_sides, corrections_parameters, family_settings,
                              initial_corrections, side_offsets)
+from .minimax_lbfgs import _lbfgs
 
 #: Default smoothing stages ``(p, iterations)`` of the max.
 DEFAULT_STAGES = ((16, 100), (64, 100))
@@ -124,27 +125,6 @@ def _tuned_kind(design) -> str:
         design.kind, design.kind if design.kind.endswith("+tuned") else "custom")
 
 
-def _lbfgs(value_and_grad, jnp, P, iters, bar, failure):
-    """One smoothing stage: L-BFGS-B from ``P`` for ``iters`` iterations (``bar`` ticked per
-    iteration); InputError ``failure`` if it leaves the finite range."""
-    from scipy.optimize import minimize
-
-    def fun(x):
-        v, g = value_and_grad(jnp.asarray(x))
-        return float(v), np.asarray(g, dtype=float)
-    res = minimize(fun, P, jac=True, method="L-BFGS-B", options={"maxiter": iters},
-                   callback=(lambda _x: bar.update(1)) if bar is not None else None)
-    if not np.all(np.isfinite(res.x)):
-        raise InputError(failure, "design")
-    if not np.isfinite(res.fun):
-        import warnings
-        warnings.warn(f"minimax tuning: the stage ended on a non-finite objective after "
-                      f"{res.nit} iterations (L-BFGS-B: {res.message}); the gain is its last "
-                      "iterate: check its metrics, or start from a better-conditioned design",
-                      RuntimeWarning, stacklevel=3)
-    return res
-
-
 class MinimaxProblem:
     """The goal-attainment problem of :func:`tune_minimax` (its internal model, module notes).
 
@@ -157,7 +137,7 @@ class MinimaxProblem:
                  dipole_limit_Am2, nominal_limit_deg, rho_limit, steps_per_orbit,
                  transient_orbits, transient_starts=1, x0_dipole_every_step=False,
                  family_xi_deg=(), family_rho_limit=None, family_angle_limit_deg=None,
-                 cross_track_xi_deg=None, cross_track_sides=1):
+                 cross_track_xi_deg=None, cross_track_sides=1, correction_scale=1.0):
         jax, jnp = _jax()
         self.jax, self.jnp = jax, jnp
         self.mission, self.design = mission, design
@@ -211,6 +191,7 @@ class MinimaxProblem:
         K = np.asarray(design.K, dtype=float)
         self.K0 = K * sc                                            # gain on the scaled state
         self.colscale = np.sqrt(np.mean(self.K0 ** 2, axis=(0, 1))) + 1e-30
+        self.lscale = self.colscale * float(correction_scale)      # the corrections' parameters
         x0 = np.zeros(self.nx)
         x0[:6] = mission.x0
         self.limits = (math.radians(angle_limit_deg), float(dipole_limit_Am2),
@@ -227,7 +208,8 @@ class MinimaxProblem:
                        K0=j(self.K0), cs=j(self.colscale), x0=j(x0 / sc))
         if self.cross_track:          # corrections (sides, N, 3, nx), offsets (sides, nf)
             self.L0 = initial_corrections(design, self.sides, self.K0.shape, sc)
-            self._c.update(L0=j(self.L0), sig=j(side_offsets(sig, self.sides)))
+            self._c.update(L0=j(self.L0), sig=j(side_offsets(sig, self.sides)),
+                           ls=j(self.lscale))
 
     # ------------------------------------------------------------------ internal model
     def gain(self, P) -> np.ndarray:
@@ -239,7 +221,7 @@ class MinimaxProblem:
         """The cross-track corrections (N, 3, nx) in physical units of the parameters P (side
         1: those where ``sigma < 0``, with two sides)."""
         P = np.asarray(P, dtype=float)[self.ng:].reshape(self.L0.shape)
-        return (self.L0[side] + P[side] * self.colscale) / self.scale
+        return (self.L0[side] + P[side] * self.lscale) / self.scale
 
     def parameters(self, K, L=None, Ln=None) -> np.ndarray:
         """Inverse of :meth:`gain` (with cross-track corrections: of all)."""
@@ -247,7 +229,7 @@ class MinimaxProblem:
         if not self.cross_track:
             return p
         return np.concatenate([p, corrections_parameters(L, Ln, self.L0, self.scale,
-                                                         self.colscale)])
+                                                         self.lscale)])
 
     def _quantities(self, P):
         jax, jnp, c = self.jax, self.jnp, self._c
@@ -255,7 +237,7 @@ class MinimaxProblem:
         K = c["K0"] + P[:self.ng].reshape(self.N, 3, nx) * c["cs"]
         Kt = K[c["kidx"]]                                       # (nf, S, 3, nx)
         if self.cross_track:
-            L = c["L0"] + P[self.ng:].reshape(self.L0.shape) * c["cs"]
+            L = c["L0"] + P[self.ng:].reshape(self.L0.shape) * c["ls"]
             Kt = Kt + jnp.einsum("af,afsij->fsij", c["sig"], L[:, c["kidx"]])
         F = jnp.einsum("fsij,fsjk->fsik", c["G"], Kt)[c["fid"]]          # torque = -F x
         Fm = jnp.einsum("fsij,fsjk->fsik", c["Cb"], Kt)[c["fid"]]        # dipole = -Fm x
@@ -365,7 +347,7 @@ def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
                  transient_starts: int = 1, x0_dipole_every_step: bool = False,
                  stages=DEFAULT_STAGES, along=None, along_goals=None,
                  cross_track=False, family_xi_deg=None, family_goals=None,
-                 progress: bool = True) -> Design:
+                 correction_scale: float = 1.0, progress: bool = True) -> Design:
     """Tune every entry of a periodic gain for the worst case (module notes).
 
     Parameters
@@ -429,6 +411,11 @@ def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
         Goals in the family fields (defaults
         :data:`~robustmag.design.minimax_family.FAMILY_GOALS`): ``rho_limit`` on every
         spectral radius, ``angle_limit_deg`` on every steady |angle| (None: no such goal).
+    correction_scale : float
+        With ``cross_track``: the corrections' parameters in units of this times the phase
+        gains' (the rms of each gain column; default 1). The offset ``sigma`` is about 0.1, so a
+        unit step of a correction moves the gain about 10 times less than one of a phase gain:
+        ``1 / max |sigma|`` gives them the same lever where the offset is largest.
     progress : bool
         tqdm bar over the iterations (stderr).
 
@@ -495,6 +482,12 @@ def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
                              f"act), got {xi}", "field_xi_deg")
         al["cross_track"] = True if sides == 1 else "two-sided"
 
+    lsc = _positive("correction_scale", correction_scale)
+    if lsc != 1.0 and not xt:
+        raise InputError(f"correction_scale: scales the cross-track corrections' parameters; "
+                         f"got {correction_scale!r} without them: pass cross_track=True or "
+                         f"'two-sided'", "correction_scale")
+
     fam = family_settings(design, family_xi_deg, family_goals)
     if fam:
         tr.update(fam)
@@ -502,20 +495,22 @@ def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
             tr.update(cross_track_xi_deg=xi0, cross_track_sides=sides)
     t0 = time.perf_counter()
     prob = MinimaxProblem(mission, design, inertias=inertias, field_xi_deg=xi,
-                          steps_per_orbit=steps, **tr, **limits)
+                          steps_per_orbit=steps, correction_scale=lsc, **tr, **limits)
     Lc0 = (design.cross_track_gains, design.cross_track_gains_negative)
     before = prob.metrics(K, *Lc0)                       # L read only if the problem has them
     n_gain = prob.npar                  # with corrections in the family: [gains, corrections]
     P = np.zeros(n_gain)
     fld_prob = None
     if al is not None:
-        fld_prob = _along_problem(mission, design, inertias[al["inertias"]], al, maps=True)
+        fld_prob = _along_problem(mission, design, inertias[al["inertias"]], al, maps=True,
+                                  correction_scale=lsc)
         along_before = fld_prob.metrics(K, *Lc0)
         P = np.zeros(fld_prob.npar)              # with corrections: [phase gains, corrections]
         jsr = []
         # one parameter vector: both problems scale the gain in the same way
         if not (np.allclose(fld_prob.K0, prob.K0) and np.allclose(fld_prob.colscale,
-                                                                    prob.colscale)):
+                                                                    prob.colscale)
+                and (not prob.cross_track or np.allclose(fld_prob._c["ls"], prob.lscale))):
             raise RuntimeError("tune_minimax: the two internal models scale the gain "
                                "differently")
     history = []
@@ -565,7 +560,8 @@ def tune_minimax(mission, design, *, inertias=None, field_xi_deg=None,
                   "field_xi_deg": xi, "inertias": inertias.tolist(), "steps_per_orbit": prob.S,
                   **{k: v for k, v in tr.items()
                      if k not in ("cross_track_xi_deg", "cross_track_sides")},
-                  "stages": [list(s) for s in stages], **limits}
+                  "stages": [list(s) for s in stages], **limits,
+                  **({"correction_scale": lsc} if xt else {})}
     info = {"method": "minimax tuning (goal attainment, L-BFGS, jax gradients)",
             "before": before, "after": after, "stages": history,
             "discretisation_change": change, "certified": False}
@@ -659,7 +655,8 @@ def _along_settings(mission, design, inertias, along, goals) -> dict:
             "inertias": idx}
 
 
-def _along_problem(mission, design, inertias, al, steps=None, maps=False):
+def _along_problem(mission, design, inertias, al, steps=None, maps=False,
+                   correction_scale=1.0):
     """The real field's model (:class:`~robustmag.design.minimax_table.TableMinimaxProblem`);
     ``maps``: with the goal on the one-orbit maps."""
     from .minimax_table import TableMinimaxProblem
@@ -670,7 +667,8 @@ def _along_problem(mission, design, inertias, al, steps=None, maps=False):
         dipole_limit_Am2=al["dipole_limit_Am2"], correction="periodic",
         steps_per_orbit=al["steps_per_orbit"] if steps is None else steps,
         field=al["field_object"], map_limit=al["orbit_map_limit"] if maps else None,
-        map_orbits=al["map_orbits"] if maps else 0, cross_track=al.get("cross_track", False))
+        map_orbits=al["map_orbits"] if maps else 0, cross_track=al.get("cross_track", False),
+        correction_scale=correction_scale)
 
 
 def _joint_value_and_grad(prob, fld_prob, p, n_gain=None):

@@ -98,7 +98,7 @@ class TableMinimaxProblem:
     def __init__(self, mission, design, *, inertias, epochs_s, orbits, settle_orbits,
                  angle_limit_deg, early_limit_deg, dipole_limit_Am2, correction,
                  steps_per_orbit, field=None, map_limit=None, map_orbits=0,
-                 cross_track=False):
+                 cross_track=False, correction_scale=1.0):
         jax, jnp = _jax()
         self.jax, self.jnp = jax, jnp
         fld = field_for(mission) if field is None else field
@@ -158,12 +158,13 @@ class TableMinimaxProblem:
                        K0=j(self.K0), cs=j(self.colscale),
                        x0=j(np.broadcast_to(x0 / sc, (self.ne, self.nJ, self.nx)).copy()))
         if self.cross_track:
-            # the corrections' parameters scaled like the phase gains' (scaled by 1 / rms(sigma)
-            # instead, the GOCE probe's L-BFGS stopped early: docs/designs.md)
+            # the corrections' parameters scaled like the phase gains', times correction_scale
+            # (tune_minimax's; 1 / rms(sigma) once stopped GOCE's first line search on a
+            # non-finite objective: docs/designs.md)
             # offsets (sides, S, ne) of the corrections (sides, M, 3, nx)
             sig = cross_track_offset(self.field, tm, self.xi0, design.mirror_xi_deg)
             self._c.update(L0=j(self.L0), s=j(side_offsets(sig.T, self.sides)),
-                           ls=j(self.colscale))
+                           ls=j(self.colscale * float(correction_scale)))
         # one-orbit maps of the windows [i T, (i + 1) T) from the field's epoch (on the grid)
         self.map_orbits = int(map_orbits)
         self.map_limit = None if map_limit is None else float(map_limit)
