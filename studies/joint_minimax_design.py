@@ -186,6 +186,24 @@ PROBES = {
     "two-sided-family": (dict(_mirror(30), cross_track="two-sided",
                               family_xi_deg=(90.0, 90.5, 91.0),
                               family_goals=dict(rho_limit=0.8)),),
+    # mirror-tent-continued's settings with two more start times along IGRF-14, 12.9 and 13.15 h
+    # (orbit phases 0.65 and 0.82; not start times of the check): the continued probe's worst
+    # starts of the check, 13.0 and 13.05 h (phases 0.71-0.75), meet the upward 90 deg crossing
+    # of the effective inclination in orbits 4-6, which no tuned start did at that phase
+    "mirror-tent-starts": (dict(_mirror(30), cross_track=True, family_xi_deg=(90.0, 91.0),
+                                family_goals=dict(rho_limit=1.0),
+                                along=dict(CROSS_TRACK["along"],
+                                           epochs=CROSS_TRACK["along"]["epochs"]
+                                           + [46440.0, 47340.0])),),
+    # the same with the corrections' parameters 9.5 times larger (tune_minimax's
+    # correction_scale, 1 / 0.105: a unit step of a correction then moves the gain at 90 deg,
+    # where the offset is largest, as much as one of a phase gain; mirror-tent's corrections
+    # barely moved the 90 deg dipole's radius, 1.077 -> 1.068)
+    "mirror-tent-scaled": (dict(_mirror(30), cross_track=True, family_xi_deg=(90.0, 91.0),
+                                family_goals=dict(rho_limit=1.0), correction_scale=9.5,
+                                along=dict(CROSS_TRACK["along"],
+                                           epochs=CROSS_TRACK["along"]["epochs"]
+                                           + [46440.0, 47340.0])),),
 }
 TRANSIENT_STARTS = 192
 START_COUNT = 24                        # start times of the check in IGRF-14 (start_times_s)
