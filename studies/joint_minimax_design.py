@@ -34,7 +34,9 @@ then with the goals along IGRF-14 relaxed; ``mirror-tent`` (then ``mirror-tent-c
 from the mirror file with cross-track corrections read with the switch, a gain of their own for
 the orbits near 90 deg; ``two-sided``: continued with corrections of their own on each side
 of the reference inclination, ``two-sided-family`` the same with the fixed dipoles at 90-91 deg
-at rho <= 0.8) from FILE instead of the remaining RUNS; their results are in
+at rho <= 0.8; ``mirror-tent-starts``: mirror-tent-continued's settings with two more start
+times along IGRF-14, ``mirror-tent-scaled`` the same with the corrections' parameters 9.5
+times larger, ``tune_minimax(correction_scale=...)``) from FILE instead of the remaining RUNS; their results are in
 docs/designs.md, the ``mirror`` and ``mirror-tent`` files in studies/probes/ to resume from.
 """
 
