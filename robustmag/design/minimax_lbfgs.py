@@ -25,8 +25,9 @@ def _lbfgs(value_and_grad, jnp, P, iters, bar, failure):
     def fun(x):
         v, g = value_and_grad(jnp.asarray(x))
         v, g = float(v), np.asarray(g, dtype=float)
-        seen[np.asarray(x, dtype=float).tobytes()] = v
-        if not (math.isfinite(v) and np.all(np.isfinite(g))):
+        finite = math.isfinite(v) and bool(np.all(np.isfinite(g)))
+        seen[np.asarray(x, dtype=float).tobytes()] = v if finite else math.nan
+        if not finite:
             # a trial step out of the finite range (the internal model's response overflows):
             # the best value so far + 1 with no slope, so that the line search backs off
             # (about a third of the step) instead of stopping on the non-finite number
