@@ -36,8 +36,10 @@ the orbits near 90 deg; ``two-sided``: continued with corrections of their own o
 of the reference inclination, ``two-sided-family`` the same with the fixed dipoles at 90-91 deg
 at rho <= 0.8; ``mirror-tent-starts``: mirror-tent-continued's settings with two more start
 times along IGRF-14, ``mirror-tent-scaled`` the same with the corrections' parameters 9.5
-times larger, ``tune_minimax(correction_scale=...)``) from FILE instead of the remaining RUNS; their results are in
-docs/designs.md, the ``mirror`` and ``mirror-tent`` files in studies/probes/ to resume from.
+times larger, ``tune_minimax(correction_scale=...)``, ``mirror-tent-tails`` with two start
+times more at its second run's tails, ``mirror-tent-early`` then the early transient at 4 deg)
+from FILE instead of the remaining RUNS; their results are in docs/designs.md, the ``mirror``
+and ``mirror-tent`` files in studies/probes/ to resume from.
 """
 
 import argparse
@@ -206,6 +208,25 @@ PROBES = {
                                 along=dict(CROSS_TRACK["along"],
                                            epochs=CROSS_TRACK["along"]["epochs"]
                                            + [46440.0, 47340.0])),),
+    # mirror-tent-scaled's settings with two more start times along IGRF-14 at the peaks of the
+    # tails its second run left (14.99 and 22.98 h, orbit phases 0.05 and 0.41; not start times
+    # of the check): both are transients from x0 not yet decayed in orbit 3 (pitch 1.36 deg
+    # from 14.98-15.06 h, roll 1.16 deg from 22.85-23.2 h), at start times no tuned one is near
+    "mirror-tent-tails": (dict(_mirror(30), cross_track=True, family_xi_deg=(90.0, 91.0),
+                               family_goals=dict(rho_limit=1.0), correction_scale=9.5,
+                               along=dict(CROSS_TRACK["along"],
+                                          epochs=CROSS_TRACK["along"]["epochs"]
+                                          + [46440.0, 47340.0, 53964.0, 82740.0])),),
+    # from mirror-tent-tails' file: the same with the transient along IGRF-14 in orbits 1-3 at
+    # <= 4 deg (was 5; 5.2 after mirror-tent-tails). Its 15 h tail is not in the linear model:
+    # from 14.99 h the linear loop has 0.79 deg pitch in orbit 3, the nonlinear 1.87, after a
+    # transient of 4.6 vs 6.7 deg in orbit 1 (from x0 scaled by 0.3 the two agree to 0.1 deg);
+    # a smaller transient is the linear model's lever on it
+    "mirror-tent-early": (dict(_mirror(30), cross_track=True, family_xi_deg=(90.0, 91.0),
+                               family_goals=dict(rho_limit=1.0), correction_scale=9.5,
+                               along=dict(CROSS_TRACK["along"], early_limit_deg=4.0,
+                                          epochs=CROSS_TRACK["along"]["epochs"]
+                                          + [46440.0, 47340.0, 53964.0, 82740.0])),),
 }
 TRANSIENT_STARTS = 192
 START_COUNT = 24                        # start times of the check in IGRF-14 (start_times_s)
