@@ -220,8 +220,8 @@ PROBES = {
     # from mirror-tent-tails' file: the same with the transient along IGRF-14 in orbits 1-3 at
     # <= 4 deg (was 5; 5.2 after mirror-tent-tails). Its 15 h tail is not in the linear model:
     # from 14.99 h the linear loop has 0.79 deg pitch in orbit 3, the nonlinear 1.87, after a
-    # transient of 4.6 vs 6.7 deg in orbit 1 (from x0 scaled by 0.3 the two agree to 0.1 deg);
-    # a smaller transient is the linear model's lever on it
+    # transient of 4.6 vs 6.7 deg in orbit 1 (from x0 scaled by 0.3: 1.8 vs 2.2 deg in orbit 1,
+    # within 0.03 deg from orbit 3); a smaller transient is the linear model's lever on it
     "mirror-tent-early": (dict(_mirror(30), cross_track=True, family_xi_deg=(90.0, 91.0),
                                family_goals=dict(rho_limit=1.0), correction_scale=9.5,
                                along=dict(CROSS_TRACK["along"], early_limit_deg=4.0,
