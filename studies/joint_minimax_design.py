@@ -138,6 +138,18 @@ def _mirror(iterations):
     return dict(CROSS_TRACK, cross_track=False, mirror_xi_deg=90.0, stages=((128, iterations),))
 
 
+def _tent(starts_s, *, early_limit_deg=None, **run):
+    """mirror-tent-continued's settings (30 iterations, corrections read with the switch, the
+    fixed dipoles at 90 and 91 deg at rho <= 1) with more start times along IGRF-14
+    (``starts_s`` [s from the field's epoch]) and, optionally, another goal on the early
+    transient along IGRF-14; ``run``: further settings of the run (``correction_scale``)."""
+    along = dict(CROSS_TRACK["along"], epochs=CROSS_TRACK["along"]["epochs"] + list(starts_s))
+    if early_limit_deg is not None:
+        along["early_limit_deg"] = early_limit_deg
+    return dict(_mirror(30), cross_track=True, family_xi_deg=(90.0, 91.0),
+                family_goals=dict(rho_limit=1.0), along=along, **run)
+
+
 PROBES = {
     "cross-track": (CROSS_TRACK,),
     # continued (it had stopped at its iteration limit): 45 more iterations in runs of 15, then
@@ -194,39 +206,24 @@ PROBES = {
     # (orbit phases 0.65 and 0.82; not start times of the check): the continued probe's worst
     # starts of the check, 13.0 and 13.05 h (phases 0.71-0.75), meet the upward 90 deg crossing
     # of the effective inclination in orbits 4-6, which no tuned start did at that phase
-    "mirror-tent-starts": (dict(_mirror(30), cross_track=True, family_xi_deg=(90.0, 91.0),
-                                family_goals=dict(rho_limit=1.0),
-                                along=dict(CROSS_TRACK["along"],
-                                           epochs=CROSS_TRACK["along"]["epochs"]
-                                           + [46440.0, 47340.0])),),
+    "mirror-tent-starts": (_tent([46440.0, 47340.0]),),
     # the same with the corrections' parameters 9.5 times larger (tune_minimax's
     # correction_scale, 1 / 0.105: a unit step of a correction then moves the gain at 90 deg,
     # where the offset is largest, as much as one of a phase gain; mirror-tent's corrections
     # barely moved the 90 deg dipole's radius, 1.077 -> 1.068)
-    "mirror-tent-scaled": (dict(_mirror(30), cross_track=True, family_xi_deg=(90.0, 91.0),
-                                family_goals=dict(rho_limit=1.0), correction_scale=9.5,
-                                along=dict(CROSS_TRACK["along"],
-                                           epochs=CROSS_TRACK["along"]["epochs"]
-                                           + [46440.0, 47340.0])),),
+    "mirror-tent-scaled": (_tent([46440.0, 47340.0], correction_scale=9.5),),
     # mirror-tent-scaled's settings with two more start times along IGRF-14 at the peaks of the
     # tails its second run left (14.99 and 22.98 h, orbit phases 0.05 and 0.41; not start times
     # of the check): both are transients from x0 not yet decayed in orbit 3 (pitch 1.36 deg
     # from 14.98-15.06 h, roll 1.16 deg from 22.85-23.2 h), at start times no tuned one is near
-    "mirror-tent-tails": (dict(_mirror(30), cross_track=True, family_xi_deg=(90.0, 91.0),
-                               family_goals=dict(rho_limit=1.0), correction_scale=9.5,
-                               along=dict(CROSS_TRACK["along"],
-                                          epochs=CROSS_TRACK["along"]["epochs"]
-                                          + [46440.0, 47340.0, 53964.0, 82740.0])),),
+    "mirror-tent-tails": (_tent([46440.0, 47340.0, 53964.0, 82740.0], correction_scale=9.5),),
     # from mirror-tent-tails' file: the same with the transient along IGRF-14 in orbits 1-3 at
     # <= 4 deg (was 5; 5.2 after mirror-tent-tails). Its 15 h tail is not in the linear model:
     # from 14.99 h the linear loop has 0.79 deg pitch in orbit 3, the nonlinear 1.87, after a
     # transient of 4.6 vs 6.7 deg in orbit 1 (from x0 scaled by 0.3: 1.8 vs 2.2 deg in orbit 1,
     # within 0.03 deg from orbit 3); a smaller transient is the linear model's lever on it
-    "mirror-tent-early": (dict(_mirror(30), cross_track=True, family_xi_deg=(90.0, 91.0),
-                               family_goals=dict(rho_limit=1.0), correction_scale=9.5,
-                               along=dict(CROSS_TRACK["along"], early_limit_deg=4.0,
-                                          epochs=CROSS_TRACK["along"]["epochs"]
-                                          + [46440.0, 47340.0, 53964.0, 82740.0])),),
+    "mirror-tent-early": (_tent([46440.0, 47340.0, 53964.0, 82740.0], early_limit_deg=4.0,
+                                correction_scale=9.5),),
 }
 TRANSIENT_STARTS = 192
 START_COUNT = 24                        # start times of the check in IGRF-14 (start_times_s)
